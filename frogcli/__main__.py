@@ -1,0 +1,5 @@
+"""Allow ``python -m frogcli``."""
+
+from frogcli.cli import main
+
+main()

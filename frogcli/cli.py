@@ -1,0 +1,82 @@
+"""The ``frog`` command line: a thin skin over the library.
+
+Each command parses options, calls one library function and prints with rich. A
+:class:`~frogcli.errors.FrogError` becomes one red line on stderr and exit code 2 (a
+traceback only with ``--debug``); Ctrl-C exits 130 after outputs are cleaned up.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import typer
+
+from frogcli import __version__, console
+from frogcli.errors import FrogError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+app = typer.Typer(
+    name="frog",
+    help="frog: stereo calibration, ground plane, pedestrians with orientation, face landmarks "
+         "and head pose for a guide robot. Run `frog COMMAND --help` for each command.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+class _Debug:
+    enabled = False
+
+
+def handle_errors(func: F) -> F:
+    """Turn library errors into one line and exit code 2 (keep the traceback with --debug)."""
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except FrogError as exc:
+            if _Debug.enabled:
+                raise
+            console.error(str(exc))
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            console.error("interrupted: partial outputs were removed")
+            raise typer.Exit(130) from None
+    return wrapper  # type: ignore[return-value]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"frog {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks instead of one-line "
+                               "errors."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    _Debug.enabled = debug
+
+
+def _register() -> None:
+    from frogcli.commands import calibrate, eval as eval_cmd, info, rectify
+
+    for module in (calibrate, rectify, info, eval_cmd):
+        module.register(app)
+
+
+_register()
+
+
+def main() -> None:
+    """Console-script entry point."""
+    sys.exit(app())

@@ -1,0 +1,1 @@
+"""One module per ``frog`` subcommand; each has ``register(app)``."""

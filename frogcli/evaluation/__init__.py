@@ -1,0 +1,1 @@
+"""Evaluation: metrics, curves and the dataset kinds of ``frog eval``."""

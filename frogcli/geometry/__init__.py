@@ -1,0 +1,1 @@
+"""Camera geometry: calibration, rectification, stereo rigs."""

@@ -1,0 +1,706 @@
+"""Stereo calibration from chessboard corners.
+
+The camera model is chosen by cross-validation: each candidate lens model is fitted on some
+views and scored by the reprojection error of the views left out (their board pose re-estimated
+with the intrinsics fixed), so a model with more coefficients wins only when it predicts unseen
+views better. The chosen model is then fitted jointly on all views (both cameras' intrinsics,
+the stereo extrinsics and every board pose, by ``stereoCalibrate`` seeded with the mono
+solutions), views whose error is far above the rest are dropped and named, and the fit repeats.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from frogcli.errors import ConfigError, DataError
+from frogcli.geometry.corners import PairCorners, refine_corners
+from frogcli.geometry.rig import DISTORTIONS, StereoRig, rectify_points
+
+Distortion = Literal["plumb_bob", "rational", "equidistant"]
+MODEL_NAMES = {"pinhole": "plumb_bob", "rational": "rational", "fisheye": "equidistant"}
+_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-10)
+# Preferred first: within the tolerance of the best held-out error the earlier one wins. The
+# five-coefficient pinhole is the common case, fisheye has the fewest coefficients of the rest.
+_SIMPLICITY = ("plumb_bob", "equidistant", "rational")
+
+
+@dataclass(frozen=True)
+class CornerConfig:
+    """Corner detection."""
+
+    use_sb: bool = True
+    fallback: bool = True
+    workers: int = 2
+    # cornerSubPix half-windows tried, as fractions of the square size in px; the one whose
+    # corners give the smallest held-out error wins.
+    window_fractions: tuple[float, ...] = (0.15, 0.25, 0.35, 0.5)
+    # Re-locate corners in a fronto-parallel view of the board (Datta et al. 2009) with each
+    # of these cornerSubPix half-windows (fractions of a square), keeping the result with the
+    # lowest reprojection error, or the plain corners when none improves on them.
+    frontal_refinement: bool = True
+    frontal_px_per_square: int = 60
+    frontal_window_fractions: tuple[float, ...] = (0.25, 0.3, 0.35, 0.4)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Choice of the lens model."""
+
+    candidates: tuple[str, ...] = ("pinhole", "rational", "fisheye")
+    cv_folds: int = 5
+    # A more complex model must beat a simpler one's held-out error by this fraction.
+    simpler_tolerance: float = 0.03
+
+
+@dataclass(frozen=True)
+class RejectConfig:
+    """Dropping views whose error is far above the rest."""
+
+    max_ratio: float = 3.0
+    mad_factor: float = 6.0
+    max_fraction: float = 0.25
+    min_views: int = 5
+    rounds: int = 3
+
+
+@dataclass(frozen=True)
+class RectifyConfig:
+    """Stereo rectification."""
+
+    # 0: every rectified pixel is valid (zoomed in); 1: every source pixel is kept.
+    alpha: float = 0.0
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    """Everything ``frog calibrate`` can be configured with (``configs/calibrate.yaml``)."""
+
+    corners: CornerConfig = field(default_factory=CornerConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    reject: RejectConfig = field(default_factory=RejectConfig)
+    rectify: RectifyConfig = field(default_factory=RectifyConfig)
+
+    def __post_init__(self) -> None:
+        for name in self.model.candidates:
+            if name not in MODEL_NAMES:
+                raise ConfigError(f"model.candidates: unknown model {name!r} "
+                                 f"(choose from {', '.join(MODEL_NAMES)})")
+        if not self.model.candidates:
+            raise ConfigError("model.candidates must name at least one model")
+        if not self.corners.window_fractions or min(self.corners.window_fractions) <= 0:
+            raise ConfigError("corners.window_fractions must list positive fractions")
+        if self.model.cv_folds < 2:
+            raise ConfigError("model.cv_folds must be at least 2")
+        if not -1.0 <= self.rectify.alpha <= 1.0:
+            raise ConfigError(f"rectify.alpha {self.rectify.alpha}: must be in [-1, 1] "
+                              "(0 keeps valid pixels only, 1 keeps all)")
+
+
+@dataclass(frozen=True)
+class StereoFit:
+    """A joint stereo fit of one lens model on a set of views.
+
+    Attributes
+    ----------
+    distortion : str
+        Lens model (see :data:`frogcli.geometry.rig.DISTORTIONS`).
+    K1, D1, K2, D2, R, T : ndarray
+        Intrinsics and extrinsics (``T`` in square units).
+    rvecs, tvecs : (V, 3) float64
+        Board pose in the left camera for each view.
+    per_view_rms : (V,) float64
+        RMS reprojection error over both images of each view (px).
+    rms : float
+        RMS over all points of both cameras (px), as ``cv2.stereoCalibrate`` reports it.
+    """
+
+    distortion: str
+    K1: np.ndarray
+    D1: np.ndarray
+    K2: np.ndarray
+    D2: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    per_view_rms: np.ndarray
+    rms: float
+
+    @property
+    def model(self) -> str:
+        return DISTORTIONS[self.distortion][0]
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """What ``calibrate_stereo`` found: the rig, and how it got there."""
+
+    rig: StereoRig
+    fit: StereoFit
+    cv_errors: dict[str, float]
+    rejected: dict[str, float]
+    pairs_found: int
+    pairs_total: int
+    flipped: tuple[str, ...]
+    not_found: tuple[str, ...]
+    window_fraction: float = 0.0
+    frontal_window_fraction: float = 0.0
+
+
+def board_object_points(board: tuple[int, int], square: float) -> np.ndarray:
+    """Inner-corner coordinates ``(cols*rows, 3)`` float64 of a board, row-major, z = 0."""
+    cols, rows = board
+    grid = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2).astype(np.float64)
+    return np.hstack([grid * square, np.zeros((len(grid), 1))])
+
+
+def project(distortion: str, obj: np.ndarray, rvec: np.ndarray, tvec: np.ndarray,
+            K: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Project 3-D points ``(N, 3)`` through a camera; returns ``(N, 2)`` px."""
+    rvec = np.asarray(rvec, np.float64).reshape(3, 1)
+    tvec = np.asarray(tvec, np.float64).reshape(3, 1)
+    if distortion == "equidistant":
+        pts, _ = cv2.fisheye.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, D)
+    else:
+        pts, _ = cv2.projectPoints(obj, rvec, tvec, K, D)
+    return pts.reshape(-1, 2)
+
+
+def stereo_residuals(fit: StereoFit, obj: np.ndarray, left: Sequence[np.ndarray],
+                     right: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-point reprojection errors ``(V, N)`` in px of the left and right images."""
+    err_l, err_r = [], []
+    for i, (pl, pr) in enumerate(zip(left, right, strict=True)):
+        proj_l = project(fit.distortion, obj, fit.rvecs[i], fit.tvecs[i], fit.K1, fit.D1)
+        proj_r = project(fit.distortion, obj, *right_pose(fit, i), fit.K2, fit.D2)
+        err_l.append(np.linalg.norm(proj_l - pl, axis=1))
+        err_r.append(np.linalg.norm(proj_r - pr, axis=1))
+    return np.array(err_l), np.array(err_r)
+
+
+def calibrate_mono(distortion: str, obj: np.ndarray, points: Sequence[np.ndarray],
+                   size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, float]:
+    """Calibrate one camera; returns ``K (3, 3)``, ``D (n,)`` and the RMS error (px)."""
+    if distortion == "equidistant":
+        objs = [obj.reshape(1, -1, 3)] * len(points)
+        imgs = [p.reshape(1, -1, 2) for p in points]
+        flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+        try:
+            rms, K, D, _, _ = cv2.fisheye.calibrate(objs, imgs, size, None, None,
+                                                    flags=flags | cv2.fisheye.CALIB_CHECK_COND,
+                                                    criteria=_CRITERIA)
+        except cv2.error:
+            # CHECK_COND rejects ill-conditioned views by raising; without it the solver still
+            # converges on reasonable data and the joint fit and rejection handle the rest.
+            rms, K, D, _, _ = cv2.fisheye.calibrate(objs, imgs, size, None, None, flags=flags,
+                                                    criteria=_CRITERIA)
+        return K, D.reshape(-1), float(rms)
+    objs32 = [obj.astype(np.float32)] * len(points)
+    imgs32 = [p.astype(np.float32).reshape(-1, 1, 2) for p in points]
+    K0 = cv2.initCameraMatrix2D(objs32, imgs32, size)
+    rms, K, D, _, _ = cv2.calibrateCamera(objs32, imgs32, size, K0, None,
+                                          flags=cv2.CALIB_USE_INTRINSIC_GUESS,
+                                          criteria=_CRITERIA)
+    if distortion == "rational":
+        # From scratch the rational model can diverge on wide-angle lenses; started from the
+        # five-coefficient solution it converges.
+        D8 = np.zeros(8)
+        D8[:5] = D.reshape(-1)[:5]
+        rms, K, D, _, _ = cv2.calibrateCamera(objs32, imgs32, size, K, D8,
+                                              flags=cv2.CALIB_RATIONAL_MODEL
+                                              | cv2.CALIB_USE_INTRINSIC_GUESS,
+                                              criteria=_CRITERIA)
+    n = 8 if distortion == "rational" else 5
+    return K, D.reshape(-1)[:n], float(rms)
+
+
+def fit_stereo(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
+               right: Sequence[np.ndarray], size: tuple[int, int]) -> StereoFit:
+    """Fit one lens model jointly to both cameras (see the module docstring).
+
+    Parameters
+    ----------
+    distortion : {"plumb_bob", "rational", "equidistant"}
+    obj : (N, 3) float64
+        Board corner coordinates (square units).
+    left, right : sequences of (N, 2) float64
+        Corner pixels per view, same order as ``obj``.
+    size : (int, int)
+        ``(width, height)`` px.
+
+    Raises
+    ------
+    DataError
+        The optimiser fails (too few or degenerate views).
+    """
+    try:
+        K1, D1, _ = calibrate_mono(distortion, obj, left, size)
+        K2, D2, _ = calibrate_mono(distortion, obj, right, size)
+        if distortion == "equidistant":
+            fit = _fit_fisheye_stereo(obj, left, right, size, K1, D1, K2, D2)
+        else:
+            fit = _fit_pinhole_stereo(distortion, obj, left, right, size, K1, D1, K2, D2)
+    except cv2.error as exc:
+        message = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
+        raise DataError(f"the {distortion} calibration failed on {len(left)} views "
+                        f"({message}): add views with the board tilted and in the image corners"
+                        ) from None
+    err_l, err_r = stereo_residuals(fit, obj, left, right)
+    per_view = np.sqrt((np.mean(err_l**2, axis=1) + np.mean(err_r**2, axis=1)) / 2)
+    rms = float(np.sqrt((np.sum(err_l**2) + np.sum(err_r**2)) / (err_l.size + err_r.size)))
+    return replace(fit, per_view_rms=per_view, rms=rms)
+
+
+def _fit_pinhole_stereo(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
+                        right: Sequence[np.ndarray], size: tuple[int, int], K1: np.ndarray,
+                        D1: np.ndarray, K2: np.ndarray, D2: np.ndarray) -> StereoFit:
+    objs32 = [obj.astype(np.float32)] * len(left)
+    l32 = [p.astype(np.float32).reshape(-1, 1, 2) for p in left]
+    r32 = [p.astype(np.float32).reshape(-1, 1, 2) for p in right]
+    flags = cv2.CALIB_USE_INTRINSIC_GUESS
+    if distortion == "rational":
+        flags |= cv2.CALIB_RATIONAL_MODEL
+    out = cv2.stereoCalibrateExtended(objs32, l32, r32, K1.copy(), D1.copy(), K2.copy(),
+                                      D2.copy(), size, None, None, flags=flags,
+                                      criteria=_CRITERIA)
+    _, K1, D1, K2, D2, R, T, _, _, rvecs, tvecs, _ = out
+    n = len(D1.reshape(-1)) if distortion == "rational" else 5
+    return StereoFit(distortion, K1, D1.reshape(-1)[:n], K2, D2.reshape(-1)[:n], R,
+                     T.reshape(3), np.array([r.reshape(3) for r in rvecs]),
+                     np.array([t.reshape(3) for t in tvecs]), np.zeros(0), float("nan"))
+
+
+def _fit_fisheye_stereo(obj: np.ndarray, left: Sequence[np.ndarray],
+                        right: Sequence[np.ndarray], size: tuple[int, int], K1: np.ndarray,
+                        D1: np.ndarray, K2: np.ndarray, D2: np.ndarray) -> StereoFit:
+    objs = [obj.reshape(1, -1, 3)] * len(left)
+    l64 = [p.reshape(1, -1, 2) for p in left]
+    r64 = [p.reshape(1, -1, 2) for p in right]
+    base = cv2.fisheye.CALIB_FIX_SKEW
+    attempts = (base | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS, base | cv2.fisheye.CALIB_FIX_INTRINSIC)
+    last: cv2.error | None = None
+    for flags in attempts:
+        try:
+            out = cv2.fisheye.stereoCalibrate(objs, l64, r64, K1.copy(), D1.copy(), K2.copy(),
+                                              D2.copy(), size, flags=flags, criteria=_CRITERIA)
+        except cv2.error as exc:
+            last = exc
+            continue
+        _, k1, d1, k2, d2, R, T, rvecs, tvecs = out
+        return StereoFit("equidistant", k1, d1.reshape(-1), k2, d2.reshape(-1), R,
+                         T.reshape(3), np.array([np.asarray(r).reshape(3) for r in rvecs]),
+                         np.array([np.asarray(t).reshape(3) for t in tvecs]), np.zeros(0),
+                         float("nan"))
+    assert last is not None
+    raise last
+
+
+def held_out_error(distortion: str, obj: np.ndarray, train: Sequence[np.ndarray],
+                   test: Sequence[np.ndarray], size: tuple[int, int]) -> np.ndarray:
+    """Squared reprojection errors of ``test`` views with intrinsics fitted on ``train``.
+
+    Each held-out view's board pose is re-estimated (PnP, intrinsics fixed), so the error
+    measures how well the lens model predicts the image of an unseen pose.
+    """
+    K, D, _ = calibrate_mono(distortion, obj, train, size)
+    errors = []
+    for pts in test:
+        if distortion == "equidistant":
+            ok, rvec, tvec = cv2.fisheye.solvePnP(obj.reshape(-1, 1, 3),
+                                                  pts.reshape(-1, 1, 2), K, D)
+        else:
+            ok, rvec, tvec = cv2.solvePnP(obj, pts, K, D, flags=cv2.SOLVEPNP_ITERATIVE)
+            if ok:
+                rvec, tvec = cv2.solvePnPRefineLM(obj, pts, K, D, rvec, tvec)
+        if not ok:
+            errors.append(np.full(len(obj), 1e6))
+            continue
+        squared = np.sum((project(distortion, obj, rvec, tvec, K, D) - pts) ** 2, axis=1)
+        errors.append(np.where(np.isfinite(squared), squared, 1e12))
+    return np.concatenate(errors)
+
+
+def cross_validate(distortion: str, obj: np.ndarray, views: Sequence[Sequence[np.ndarray]],
+                   size: tuple[int, int], folds: int) -> float:
+    """Held-out RMS reprojection error (px) of a lens model, ``folds``-fold over views.
+
+    ``views`` holds one sequence of ``(N, 2)`` corner arrays per camera; each camera is
+    cross-validated on its own and the squared errors pooled.
+    """
+    squared = []
+    for points in views:
+        n = len(points)
+        k = min(folds, n)
+        index = np.arange(n)
+        for fold in range(k):
+            test = index % k == fold
+            train_pts = [points[i] for i in index[~test]]
+            test_pts = [points[i] for i in index[test]]
+            try:
+                squared.append(held_out_error(distortion, obj, train_pts, test_pts, size))
+            except cv2.error:
+                squared.append(np.full(len(test_pts) * len(obj), 1e12))
+    return float(np.sqrt(np.mean(np.concatenate(squared))))
+
+
+def choose_model(cv_errors: dict[str, float], tolerance: float) -> str:
+    """The preferred lens model whose held-out error is within ``tolerance`` of the best."""
+    best = min(cv_errors.values())
+    for name in _SIMPLICITY:
+        if name in cv_errors and cv_errors[name] <= best * (1 + tolerance):
+            return name
+    return min(cv_errors, key=cv_errors.__getitem__)
+
+
+def frontal_refine(gray: np.ndarray, distortion: str, obj: np.ndarray, board: tuple[int, int],
+                   square: float, K: np.ndarray, D: np.ndarray, rvec: np.ndarray,
+                   tvec: np.ndarray, px_per_square: int = 60,
+                   window_fraction: float = 0.3) -> np.ndarray | None:
+    """Re-locate the corners of one view in a fronto-parallel image of the board.
+
+    The image is resampled onto the board plane through the current calibration, where every
+    corner is an undistorted, unforeshortened saddle; ``cornerSubPix`` finds it there without
+    perspective or lens bias, and the result is projected back (Datta, Kim and Kanade,
+    "Accurate camera calibration using iterative refinement of control points", 2009).
+
+    Returns
+    -------
+    (N, 2) float64 refined image corners, or ``None`` when the refinement moved a corner by
+    more than half a square (the calibration is too far off to trust the resampling).
+    """
+    cols, rows = board
+    width, height = (cols + 1) * px_per_square, (rows + 1) * px_per_square
+    # The board-to-image map is smooth: project a grid every `step` px and interpolate it
+    # bilinearly (exact at the grid nodes), 16x fewer projections than pixel by pixel.
+    step = 4
+    uc, vc = np.meshgrid(np.arange(0, width + step, step, dtype=np.float64),
+                         np.arange(0, height + step, step, dtype=np.float64))
+    plane = np.stack([(uc.ravel() / px_per_square - 1) * square,
+                      (vc.ravel() / px_per_square - 1) * square, np.zeros(uc.size)], axis=1)
+    coarse = project(distortion, plane, rvec, tvec, K, D).reshape(*uc.shape, 2)
+    u, v = np.meshgrid(np.arange(width, dtype=np.float32) / step,
+                       np.arange(height, dtype=np.float32) / step)
+    maps = cv2.remap(coarse.astype(np.float32), u, v, cv2.INTER_LINEAR)
+    frontal = cv2.remap(gray, np.ascontiguousarray(maps[..., 0]),
+                        np.ascontiguousarray(maps[..., 1]), cv2.INTER_CUBIC,
+                        borderMode=cv2.BORDER_REPLICATE)
+    start = ((obj[:, :2] / square + 1) * px_per_square).astype(np.float32).reshape(-1, 1, 2)
+    half = max(2, round(window_fraction * px_per_square))
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
+    found = cv2.cornerSubPix(frontal, start.copy(), (half, half), (-1, -1), criteria)
+    found = found.reshape(-1, 2).astype(np.float64)
+    if np.abs(found - start.reshape(-1, 2)).max() > 0.5 * px_per_square:
+        return None
+    on_board = np.hstack([(found / px_per_square - 1) * square, np.zeros((len(found), 1))])
+    return project(distortion, on_board, rvec, tvec, K, D)
+
+
+def right_pose(fit: StereoFit, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Board pose ``(rvec, tvec)`` of view ``i`` in the right camera."""
+    rot_l, _ = cv2.Rodrigues(fit.rvecs[i].reshape(3, 1))
+    rvec, _ = cv2.Rodrigues(fit.R @ rot_l)
+    return rvec.reshape(3), fit.R @ fit.tvecs[i].reshape(3) + fit.T.reshape(3)
+
+
+def reject_views(per_view_rms: np.ndarray, config: RejectConfig) -> np.ndarray:
+    """Boolean mask of views to drop: far above the median, at most ``max_fraction`` of them."""
+    rms = np.asarray(per_view_rms, dtype=np.float64)
+    median = float(np.median(rms))
+    mad = float(np.median(np.abs(rms - median))) * 1.4826
+    limit = max(config.max_ratio * median, median + config.mad_factor * mad)
+    worst_first = np.argsort(-rms)
+    budget = min(int(config.max_fraction * len(rms)), len(rms) - config.min_views)
+    drop = np.zeros(len(rms), dtype=bool)
+    for i in worst_first[:max(budget, 0)]:
+        if rms[i] > limit:
+            drop[i] = True
+    return drop
+
+
+def rectify(fit: StereoFit, size: tuple[int, int], alpha: float
+            ) -> tuple[np.ndarray, ...]:
+    """Rectification ``R1, R2, P1, P2, Q, roi1, roi2`` of a fit (OpenCV conventions).
+
+    The rotations come from ``cv2.stereoRectify`` (they depend only on ``R`` and ``T``). For
+    pinhole lenses OpenCV's projections are kept when they are sound; for fisheye lenses, and
+    whenever OpenCV's result is degenerate (``cv2.fisheye.stereoRectify`` can collapse the focal
+    length to almost zero on narrow lenses), the projections are computed here from where the
+    image borders land (:func:`rectified_projections`).
+    """
+    R1, R2, P1, P2, Q, roi1, roi2 = cv2.stereoRectify(
+        fit.K1, fit.D1 if fit.model == "pinhole" else None, fit.K2,
+        fit.D2 if fit.model == "pinhole" else None, size, fit.R, fit.T.reshape(3, 1),
+        flags=cv2.CALIB_ZERO_DISPARITY, alpha=alpha)
+    if fit.model == "fisheye" or is_degenerate_projection(P1, fit.K1) or \
+            is_degenerate_projection(P2, fit.K2):
+        P1, P2, Q = rectified_projections(fit, size, R1, R2, alpha)
+        roi1 = valid_roi(fit, size, (R1, R2, P1, P2), "left")
+        roi2 = valid_roi(fit, size, (R1, R2, P1, P2), "right")
+    return R1, R2, P1, P2, Q, tuple(int(v) for v in roi1), tuple(int(v) for v in roi2)
+
+
+def is_degenerate_projection(P: np.ndarray, K: np.ndarray) -> bool:
+    """Whether a rectified projection's focal length is implausibly far from the camera's.
+
+    A collapsed focal length maps every point to nearly one row, which makes the rectified
+    y error look tiny while the rectification is useless.
+    """
+    ratio = float(P[0, 0]) / float(K[0, 0])
+    return not (0.2 <= ratio <= 5.0) or not np.isfinite(P).all()
+
+
+def _border_points(size: tuple[int, int], n: int = 64) -> dict[str, np.ndarray]:
+    w, h = size
+    t = np.linspace(0.0, 1.0, n)
+    xs, ys = t * (w - 1), t * (h - 1)
+    return {"top": np.c_[xs, np.zeros(n)], "bottom": np.c_[xs, np.full(n, h - 1.0)],
+            "left": np.c_[np.zeros(n), ys], "right": np.c_[np.full(n, w - 1.0), ys]}
+
+
+def rectified_projections(fit: StereoFit, size: tuple[int, int], R1: np.ndarray,
+                          R2: np.ndarray, alpha: float
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Shared rectified camera ``P1, P2, Q`` from where both images' borders land.
+
+    Border pixels of each raw image are undistorted into the rectified, normalised frame.
+    ``alpha = 0`` scales so that the box inside both borders fills the image (every rectified
+    pixel valid); ``alpha = 1`` so that the box around both borders fits (every source pixel
+    kept); values between interpolate the scale, as ``cv2.stereoRectify`` does. Rays beyond
+    ~80° off axis (fisheye) are clipped since a pinhole cannot show them.
+    """
+    w, h = size
+    limit = np.tan(np.deg2rad(80.0))
+    inner = [-np.inf, -np.inf, np.inf, np.inf]   # x0, y0, x1, y1
+    outer = [np.inf, np.inf, -np.inf, -np.inf]
+    for K, D, Rr in ((fit.K1, fit.D1, R1), (fit.K2, fit.D2, R2)):
+        edges = {}
+        for name, pts in _border_points(size).items():
+            norm = rectify_points(fit.model, pts, K, D, Rr, np.eye(3))
+            edges[name] = np.clip(norm[np.isfinite(norm).all(axis=1)], -limit, limit)
+        inner = [max(inner[0], edges["left"][:, 0].max()), max(inner[1], edges["top"][:, 1].max()),
+                 min(inner[2], edges["right"][:, 0].min()),
+                 min(inner[3], edges["bottom"][:, 1].min())]
+        every = np.vstack(list(edges.values()))
+        outer = [min(outer[0], every[:, 0].min()), min(outer[1], every[:, 1].min()),
+                 max(outer[2], every[:, 0].max()), max(outer[3], every[:, 1].max())]
+    if inner[2] <= inner[0] or inner[3] <= inner[1]:
+        inner = outer
+    s_in = max((w - 1) / (inner[2] - inner[0]), (h - 1) / (inner[3] - inner[1]))
+    s_out = min((w - 1) / (outer[2] - outer[0]), (h - 1) / (outer[3] - outer[1]))
+    a = float(np.clip(alpha, 0.0, 1.0)) if alpha >= 0 else 0.0
+    f = s_in * (1 - a) + s_out * a
+    centre = np.array([(inner[0] + inner[2]) / 2, (inner[1] + inner[3]) / 2]) * (1 - a) + \
+        np.array([(outer[0] + outer[2]) / 2, (outer[1] + outer[3]) / 2]) * a
+    cx, cy = (w - 1) / 2 - f * centre[0], (h - 1) / 2 - f * centre[1]
+    P1 = np.array([[f, 0, cx, 0], [0, f, cy, 0], [0, 0, 1, 0]], dtype=np.float64)
+    # After rectification the baseline lies along x: T_rect = R2 @ T (for the right camera).
+    tx = float((R2 @ fit.T.reshape(3))[0])
+    P2 = P1.copy()
+    P2[0, 3] = f * tx
+    Q = np.array([[1, 0, 0, -cx], [0, 1, 0, -cy], [0, 0, 0, f], [0, 0, -1 / tx, 0]],
+                 dtype=np.float64)
+    return P1, P2, Q
+
+
+def valid_roi(fit: StereoFit, size: tuple[int, int], rect: tuple[np.ndarray, ...],
+              side: str) -> tuple[int, int, int, int]:
+    """Largest centred rectangle of a rectified image whose pixels all map inside the source."""
+    R1, R2, P1, P2 = rect
+    K, D, Rr, P = ((fit.K1, fit.D1, R1, P1) if side == "left" else (fit.K2, fit.D2, R2, P2))
+    init = (cv2.fisheye.initUndistortRectifyMap if fit.distortion == "equidistant"
+            else cv2.initUndistortRectifyMap)
+    mx, my = init(K, D, Rr, P, size, cv2.CV_32FC1)
+    w, h = size
+    valid = (mx >= 0) & (mx <= w - 1) & (my >= 0) & (my <= h - 1)
+    x0, y0, x1, y1 = 0, 0, w - 1, h - 1
+    while x0 < x1 and y0 < y1:
+        edges = {"top": valid[y0, x0:x1 + 1].all(), "bottom": valid[y1, x0:x1 + 1].all(),
+                 "left": valid[y0:y1 + 1, x0].all(), "right": valid[y0:y1 + 1, x1].all()}
+        if all(edges.values()):
+            return (x0, y0, x1 - x0 + 1, y1 - y0 + 1)
+        if not edges["top"]:
+            y0 += 1
+        if not edges["bottom"]:
+            y1 -= 1
+        if not edges["left"]:
+            x0 += 1
+        if not edges["right"]:
+            x1 -= 1
+    return (0, 0, 0, 0)
+
+
+def rectified_dy(rig: StereoRig, left: Sequence[np.ndarray], right: Sequence[np.ndarray]
+                 ) -> np.ndarray:
+    """``y_left - y_right`` (px) of every corner after undistortion and rectification."""
+    dys = []
+    for pl, pr in zip(left, right, strict=True):
+        yl = rectify_points(rig.model, pl, rig.K1, rig.D1, rig.R1, rig.P1)[:, 1]
+        yr = rectify_points(rig.model, pr, rig.K2, rig.D2, rig.R2, rig.P2)[:, 1]
+        dys.append(yl - yr)
+    return np.concatenate(dys) if dys else np.zeros(0)
+
+
+def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], square: float,
+                     config: CalibrateConfig,
+                     progress: Callable[[str, int, int], None] | None = None
+                     ) -> CalibrationResult:
+    """Calibrate a stereo rig from detected corners.
+
+    Steps: refine the corners with each ``cornerSubPix`` window of the config; score every
+    (window, lens model) by cross-validation; fit the chosen model jointly, dropping views
+    far above the rest; re-locate corners fronto-parallel and refit when that lowers the
+    error; rectify.
+
+    Parameters
+    ----------
+    corners : sequence of PairCorners
+        Detection results of every pair (pairs without the board in both images are skipped);
+        the grey images must be attached for refinement.
+    board : (int, int)
+        Inner corners ``(cols, rows)``.
+    square : float
+        Side of a square; ``T`` and the baseline come out in its unit.
+    config : CalibrateConfig
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Raises
+    ------
+    DataError
+        Fewer than three usable pairs, or the optimiser fails.
+    """
+    usable = [c for c in corners if c.ok]
+    not_found = tuple(c.name for c in corners if not c.ok)
+    if len(usable) < 3:
+        raise DataError(f"the {board[0]}x{board[1]} board was found in both images of only "
+                        f"{len(usable)} of {len(corners)} pairs; at least 3 are needed: check "
+                        "--board (inner corners) and add pairs")
+    size = usable[0].size
+    obj = board_object_points(board, square)
+    names = [c.name for c in usable]
+    candidates = [MODEL_NAMES[m] for m in config.model.candidates]
+
+    def report(stage: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    def refined(fraction: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        return ([refine_corners(c.left_image, c.left, board, fraction) for c in usable],
+                [refine_corners(c.right_image, c.right, board, fraction) for c in usable])
+
+    fractions = config.corners.window_fractions
+    by_window = {f: refined(f) for f in fractions}
+    grid = [(f, m) for f in fractions for m in candidates]
+    scores: dict[tuple[float, str], float] = {}
+    if len(grid) > 1:
+        def score(job: tuple[float, str]) -> float:
+            return cross_validate(job[1], obj, by_window[job[0]], size, config.model.cv_folds)
+
+        report("choosing window and lens", 0, len(grid))
+        with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
+            for i, (job, value) in enumerate(zip(grid, pool.map(score, grid), strict=True)):
+                scores[job] = value
+                report("choosing window and lens", i + 1, len(grid))
+    cv_errors = {m: min(scores[(f, m)] for f in fractions) for m in candidates} if scores else {}
+    chosen = choose_model(cv_errors, config.model.simpler_tolerance) if cv_errors else \
+        candidates[0]
+    window = (min(fractions, key=lambda f: scores[(f, chosen)]) if scores else fractions[0])
+    left, right = by_window[window]
+
+    total = config.reject.rounds + 2
+    fit, keep, rejected = _fit_rejecting(chosen, obj, left, right, names, size, config.reject,
+                                         lambda done: report("fitting", done, total))
+    frontal_window = 0.0
+    if config.corners.frontal_refinement:
+        kept = np.flatnonzero(keep)
+        base = fit
+        for fraction in config.corners.frontal_window_fractions:
+            new_left, new_right = _frontal_views(usable, kept, base, chosen, obj, board, square,
+                                                 left, right, config.corners, fraction)
+            refit = fit_stereo(chosen, obj, [new_left[i] for i in kept],
+                               [new_right[i] for i in kept], size)
+            if refit.rms < fit.rms:
+                fit, frontal_window = refit, fraction
+                best_left, best_right = new_left, new_right
+        if frontal_window:
+            left, right = best_left, best_right
+    report("fitting", total, total)
+
+    R1, R2, P1, P2, Q, roi1, roi2 = rectify(fit, size, config.rectify.alpha)
+    E, F = essential_fundamental(fit)
+    used_left = [p for p, k in zip(left, keep, strict=True) if k]
+    used_right = [p for p, k in zip(right, keep, strict=True) if k]
+    rig = StereoRig(model=fit.model, distortion=fit.distortion, image_size=size,
+                    K1=fit.K1, D1=fit.D1, K2=fit.K2, D2=fit.D2, R=fit.R, T=fit.T, E=E, F=F,
+                    R1=R1, R2=R2, P1=P1, P2=P2, Q=Q, roi1=roi1, roi2=roi2,
+                    alpha=config.rectify.alpha, rms_stereo=fit.rms,
+                    per_view_rms=fit.per_view_rms,
+                    views_used=tuple(n for n, k in zip(names, keep, strict=True) if k),
+                    views_rejected=tuple(rejected), board=board, square_size=square)
+    dy = rectified_dy(rig, used_left, used_right)
+    rig = replace(rig, rectified_dy_rms=float(np.sqrt(np.mean(dy**2))))
+    return CalibrationResult(rig=rig, fit=fit, cv_errors=cv_errors, rejected=rejected,
+                             pairs_found=len(usable), pairs_total=len(corners),
+                             flipped=tuple(c.name for c in usable if c.flipped),
+                             not_found=not_found, window_fraction=window,
+                             frontal_window_fraction=frontal_window)
+
+
+def _frontal_views(usable: Sequence[PairCorners], kept: np.ndarray, fit: StereoFit,
+                   distortion: str, obj: np.ndarray, board: tuple[int, int], square: float,
+                   left: Sequence[np.ndarray], right: Sequence[np.ndarray],
+                   config: CornerConfig, fraction: float
+                   ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Corners of the kept views re-located fronto-parallel (others unchanged)."""
+    new_left, new_right = list(left), list(right)
+    for j, i in enumerate(kept):
+        c = usable[i]
+        pl = frontal_refine(c.left_image, distortion, obj, board, square, fit.K1, fit.D1,
+                            fit.rvecs[j], fit.tvecs[j], config.frontal_px_per_square, fraction)
+        pr = frontal_refine(c.right_image, distortion, obj, board, square, fit.K2, fit.D2,
+                            *right_pose(fit, j), config.frontal_px_per_square, fraction)
+        if pl is not None and pr is not None:
+            new_left[i], new_right[i] = pl, pr
+    return new_left, new_right
+
+
+def _fit_rejecting(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
+                   right: Sequence[np.ndarray], names: Sequence[str], size: tuple[int, int],
+                   config: RejectConfig, progress: Callable[[int], None]
+                   ) -> tuple[StereoFit, np.ndarray, dict[str, float]]:
+    """Fit, drop views far above the rest, refit; returns the fit, kept mask and dropped."""
+    keep = np.ones(len(left), dtype=bool)
+    rejected: dict[str, float] = {}
+    for round_ in range(config.rounds + 1):
+        progress(round_)
+        kept = np.flatnonzero(keep)
+        fit = fit_stereo(distortion, obj, [left[i] for i in kept], [right[i] for i in kept],
+                         size)
+        if round_ == config.rounds:
+            break
+        budget = replace(config, max_fraction=max(0.0, config.max_fraction
+                                                  - len(rejected) / len(left)))
+        drop = reject_views(fit.per_view_rms, budget)
+        if not drop.any():
+            break
+        for j in np.flatnonzero(drop):
+            rejected[names[kept[j]]] = float(fit.per_view_rms[j])
+            keep[kept[j]] = False
+    return fit, keep, rejected
+
+
+def essential_fundamental(fit: StereoFit) -> tuple[np.ndarray, np.ndarray]:
+    """Essential ``E = [T]x R`` and fundamental ``F = K2^-T E K1^-1`` (normalised, F[2,2]=1)."""
+    t = fit.T.reshape(3)
+    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    E = tx @ fit.R
+    F = np.linalg.inv(fit.K2).T @ E @ np.linalg.inv(fit.K1)
+    if abs(F[2, 2]) > 1e-12:
+        F = F / F[2, 2]
+    return E, F

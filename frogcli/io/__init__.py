@@ -1,0 +1,1 @@
+"""Reading and writing files: images, stereo pairs, rigs, artefacts."""

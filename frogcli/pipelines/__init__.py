@@ -1,0 +1,1 @@
+"""End-to-end jobs that chain io, geometry, features and models."""

@@ -84,9 +84,9 @@ def key_value_table(title: str, rows: list[tuple[str, Any]]) -> Table:
 def progress(description: str, total: int | None = None) -> Iterator[ProgressCallback]:
     """A progress bar on stderr; yields ``callback(done, total)`` for library code.
 
-    The bar is hidden when quiet or when stderr is not a terminal-like console.
+    The bar is hidden when quiet or when stderr is not a terminal (logs stay clean).
     """
-    if _State.quiet:
+    if _State.quiet or not err.is_terminal:
         yield lambda done, total: None
         return
     columns = (
@@ -111,7 +111,7 @@ def stage_progress() -> Iterator[Callable[[str, int, int], None]]:
 
     Each new stage gets its own bar, so the user sees which step is running.
     """
-    if _State.quiet:
+    if _State.quiet or not err.is_terminal:
         yield lambda stage, done, total: None
         return
     columns = (

@@ -98,6 +98,8 @@ def register(app: typer.Typer) -> None:
                 "pairs_total": result.pairs_total,
                 "pairs_found": result.pairs_found,
                 "flipped": list(result.flipped),
+                "corner_window_fraction": result.window_fraction,
+                "frontal_window_fraction": result.frontal_window_fraction,
                 "output": str(output),
                 "config": config_to_dict(config),
             })
@@ -116,6 +118,10 @@ def register(app: typer.Typer) -> None:
         for i, (K, D) in enumerate(((rig.K1, rig.D1), (rig.K2, rig.D2)), start=1):
             rows.append((f"camera {i}", f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} "
                                         f"cy {K[1, 2]:.2f} D {np.array2string(D, precision=4)}"))
+        rows.append(("corner refinement", f"cornerSubPix half-window "
+                      f"{result.window_fraction:g} of a square"
+                      + (f", fronto-parallel ({result.frontal_window_fraction:g})"
+                         if result.frontal_window_fraction else "")))
         if result.cv_errors:
             rows.append(("held-out error", ", ".join(
                 f"{name} {err:.4f} px" for name, err in result.cv_errors.items())))

@@ -9,6 +9,7 @@ right corners), which checks the extrinsics.
 from __future__ import annotations
 
 import csv
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -17,7 +18,7 @@ import numpy as np
 from frogcli.errors import DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
 from frogcli.geometry.calibration import board_object_points, project
-from frogcli.geometry.corners import detect_pairs
+from frogcli.geometry.corners import detect_pairs, refine_corners
 from frogcli.geometry.rig import StereoRig, rectify_points
 from frogcli.io.atomic import atomic_dir
 from frogcli.io.rig import read_rig
@@ -70,6 +71,11 @@ def evaluate_rig(rig: StereoRig, stereo_dir: Path, workers: int = 2) -> dict:
     for c in corners:
         if not c.ok:
             continue
+        # The same sub-pixel refinement the calibration chose, so errors compare.
+        c = replace(c, left=refine_corners(c.left_image, c.left, rig.board,
+                                           rig.corner_window_fraction),
+                    right=refine_corners(c.right_image, c.right, rig.board,
+                                         rig.corner_window_fraction))
         dy = (rectify_points(rig.model, c.left, rig.K1, rig.D1, rig.R1, rig.P1)[:, 1]
               - rectify_points(rig.model, c.right, rig.K2, rig.D2, rig.R2, rig.P2)[:, 1])
         rv_l, tv_l = _pose(rig, obj, c.left, rig.K1, rig.D1)

@@ -642,7 +642,8 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
                     alpha=config.rectify.alpha, rms_stereo=fit.rms,
                     per_view_rms=fit.per_view_rms,
                     views_used=tuple(n for n, k in zip(names, keep, strict=True) if k),
-                    views_rejected=tuple(rejected), board=board, square_size=square)
+                    views_rejected=tuple(rejected), board=board, square_size=square,
+                    corner_window_fraction=window)
     dy = rectified_dy(rig, used_left, used_right)
     rig = replace(rig, rectified_dy_rms=float(np.sqrt(np.mean(dy**2))))
     return CalibrationResult(rig=rig, fit=fit, cv_errors=cv_errors, rejected=rejected,

@@ -41,6 +41,9 @@ class StereoRig:
         Rectification rotations, projections (px) and disparity-to-depth matrix.
     roi1, roi2 : (int, int, int, int)
         Valid rectangles ``(x, y, w, h)`` of the rectified images.
+    corner_window_fraction : float
+        The ``cornerSubPix`` half-window (fraction of a square) calibration chose, reused when
+        checking the rig on new chessboard views.
     """
 
     model: str
@@ -69,6 +72,7 @@ class StereoRig:
     views_rejected: tuple[str, ...] = ()
     board: tuple[int, int] = (0, 0)
     square_size: float = 1.0
+    corner_window_fraction: float = 0.25
 
     @property
     def baseline(self) -> float:

@@ -68,6 +68,7 @@ def write_rig(path: Path, rig: StereoRig, force: bool = False) -> None:
             fs.endWriteStruct()
         fs.write("board", f"{rig.board[0]}x{rig.board[1]}")
         fs.write("square_size", float(rig.square_size))
+        fs.write("corner_window_fraction", float(rig.corner_window_fraction))
         fs.release()
 
 
@@ -163,6 +164,7 @@ def _from_values(path: Path, values: dict[str, object]) -> StereoRig:
         views_used=names("views_used"), views_rejected=names("views_rejected"),
         board=(int(cols or 0), int(rows or 0)),
         square_size=float(values.get("square_size", 1.0)),  # type: ignore[arg-type]
+        corner_window_fraction=float(values.get("corner_window_fraction", 0.25)),  # type: ignore[arg-type]
     )
 
 
@@ -179,7 +181,8 @@ def _to_artefact(rig: StereoRig) -> Artefact:
     attrs = {"model": rig.model, "distortion": rig.distortion, "image_width": rig.width,
              "image_height": rig.height, "alpha": rig.alpha, "rms_stereo": rig.rms_stereo,
              "rectified_dy_rms": rig.rectified_dy_rms, "baseline": rig.baseline,
-             "board": f"{rig.board[0]}x{rig.board[1]}", "square_size": rig.square_size}
+             "board": f"{rig.board[0]}x{rig.board[1]}", "square_size": rig.square_size,
+             "corner_window_fraction": rig.corner_window_fraction}
     metrics = {"rms_stereo": rig.rms_stereo, "rectified_dy_rms": rig.rectified_dy_rms,
                "views_used": len(rig.views_used), "views_rejected": len(rig.views_rejected)}
     return Artefact(format=RIG_FORMAT, format_version=RIG_FORMAT_VERSION, arrays=arrays,

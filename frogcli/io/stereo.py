@@ -122,7 +122,10 @@ def read_image_list(list_file: Path, search_dirs: tuple[Path, ...] = ()) -> Ster
         raise DataError(f"image list {list_file} is not an OpenCV XML/YAML file: expected "
                         "<imagelist> with left and right image paths alternating")
     node = fs.getNode("imagelist")
-    names = [node.at(i).string() for i in range(node.size())] if not node.empty() else []
+    if node.isSeq():
+        names = [node.at(i).string() for i in range(node.size())]
+    else:
+        names = [node.string()] if node.isString() else []
     fs.release()
     if not names or len(names) % 2:
         raise DataError(f"image list {list_file} must hold an even, non-zero number of paths in "

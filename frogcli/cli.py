@@ -68,7 +68,8 @@ def _main(
 
 
 def _register() -> None:
-    from frogcli.commands import calibrate, eval as eval_cmd, info, rectify
+    from frogcli.commands import calibrate, info, rectify
+    from frogcli.commands import eval as eval_cmd
 
     for module in (calibrate, rectify, info, eval_cmd):
         module.register(app)

@@ -104,7 +104,8 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     if loaded is None:
         return {}
     if not isinstance(loaded, dict):
-        raise ConfigError(f"config file {path} must be a mapping of keys, got {type(loaded).__name__}")
+        raise ConfigError(f"config file {path} must be a mapping of keys, "
+                          f"got {type(loaded).__name__}")
     return loaded
 
 

@@ -60,7 +60,7 @@ def test_errors(tmp_path: Path) -> None:
     write_artefact(path, _artefact())
     with pytest.raises(ArtefactError, match="'test-thing' artefact, expected 'stereo-rig'"):
         read_artefact(path, "stereo-rig")
-    with pytest.raises(ArtefactError, match="version 2.*reads up to 1"):
+    with pytest.raises(ArtefactError, match=r"version 2.*reads up to 1"):
         read_artefact(path, "test-thing", 1)
     truncated = tmp_path / "t.h5"
     truncated.write_bytes(path.read_bytes()[: path.stat().st_size // 2])

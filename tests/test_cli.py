@@ -149,8 +149,8 @@ def test_calibrate_rectify_info_eval(sample_pairs: Path, tmp_path: Path) -> None
 
 def test_rectify_wrong_size(sample_pairs: Path, tmp_path: Path) -> None:
     """A rig of another resolution is refused before anything is written."""
-    from tests.test_rig import _rig  # a 640x480 rig
     from frogcli.io.rig import write_rig
+    from tests.test_rig import _rig  # a 640x480 rig
 
     rig = tmp_path / "rig.yaml"
     write_rig(rig, _rig())

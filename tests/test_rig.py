@@ -122,7 +122,7 @@ def test_rectification_maps_agree_with_points() -> None:
     raw = np.array([[100.5, 80.25], [320.0, 240.0], [600.0, 400.0]])
     rect = rig.rectify_points(raw, "left")
     for (u, v), (x, y) in zip(rect, raw, strict=True):
-        iu, iv = int(round(u)), int(round(v))
+        iu, iv = round(float(u)), round(float(v))
         # Bilinear interpolation of the map at the exact rectified position.
         back_x = cv2.getRectSubPix(mx, (1, 1), (float(u), float(v)))[0, 0]
         back_y = cv2.getRectSubPix(my, (1, 1), (float(u), float(v)))[0, 0]

@@ -33,7 +33,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Rectify stereo pairs with a calibrated rig (rows of both images then correspond).
 
-        Example: frog rectify --rig rig.yaml --stereo-dir data/samples/calib-opencv -o rect --preview
+        Example: frog rectify --rig rig.yaml --stereo-dir data/samples/calib-opencv -o rect
+        --preview
         """
         console.set_quiet(quiet or json_out)
         rig = read_rig(rig_path)

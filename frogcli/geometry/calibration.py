@@ -283,7 +283,8 @@ def _fit_fisheye_stereo(obj: np.ndarray, left: Sequence[np.ndarray],
     l64 = [p.reshape(1, -1, 2) for p in left]
     r64 = [p.reshape(1, -1, 2) for p in right]
     base = cv2.fisheye.CALIB_FIX_SKEW
-    attempts = (base | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS, base | cv2.fisheye.CALIB_FIX_INTRINSIC)
+    attempts = (base | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS,
+                base | cv2.fisheye.CALIB_FIX_INTRINSIC)
     last: cv2.error | None = None
     for flags in attempts:
         try:

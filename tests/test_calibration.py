@@ -1,0 +1,74 @@
+"""Calibration building blocks, and a regression on the shipped real pairs."""
+
+import numpy as np
+import pytest
+
+from frogcli.geometry.calibration import (
+    RejectConfig,
+    board_object_points,
+    choose_model,
+    is_degenerate_projection,
+    reject_views,
+)
+from frogcli.geometry.corners import match_corner_order, square_size_px
+
+
+def test_board_points_row_major() -> None:
+    obj = board_object_points((9, 6), 0.025)
+    assert obj.shape == (54, 3)
+    np.testing.assert_allclose(obj[1], [0.025, 0, 0])
+    np.testing.assert_allclose(obj[9], [0, 0.025, 0])
+    np.testing.assert_allclose(obj[-1], [8 * 0.025, 5 * 0.025, 0])
+
+
+def test_corner_order_flip_is_detected() -> None:
+    grid = board_object_points((9, 6), 30.0)[:, :2] + [100, 50]
+    right = grid + [-40.0, 1.5]  # the same corners seen shifted by a disparity
+    same, flipped = match_corner_order(grid, right)
+    assert not flipped and np.array_equal(same, right)
+    fixed, flipped = match_corner_order(grid, right[::-1])
+    assert flipped and np.allclose(fixed, right)
+    assert square_size_px(grid, (9, 6)) == pytest.approx(30.0)
+
+
+def test_reject_views_drops_only_far_outliers() -> None:
+    rms = np.array([0.20, 0.22, 0.19, 0.21, 0.25, 0.23, 0.20, 0.95, 0.18, 0.24])
+    drop = reject_views(rms, RejectConfig())
+    assert drop.tolist() == [i == 7 for i in range(10)]
+    assert not reject_views(rms[:7], RejectConfig()).any()
+    # Never more than max_fraction of the views, never below min_views.
+    many = np.array([0.2] * 6 + [2.0] * 4)
+    assert reject_views(many, RejectConfig(max_fraction=0.25)).sum() == 2
+    assert reject_views(many, RejectConfig(min_views=9)).sum() == 1
+
+
+def test_choose_model_prefers_simpler_within_tolerance() -> None:
+    assert choose_model({"plumb_bob": 0.202, "rational": 0.200, "equidistant": 0.25},
+                        0.03) == "plumb_bob"
+    assert choose_model({"plumb_bob": 0.26, "rational": 0.2231, "equidistant": 0.2233},
+                        0.03) == "equidistant"
+    assert choose_model({"plumb_bob": 0.5, "rational": 0.2, "equidistant": 0.4},
+                        0.03) == "rational"
+
+
+def test_degenerate_projection() -> None:
+    K = np.diag([530.0, 530.0, 1.0])
+    assert is_degenerate_projection(np.diag([0.0013, 0.0013, 1.0, 0])[:3], K)
+    assert not is_degenerate_projection(np.hstack([np.diag([516.0, 516.0, 1.0]),
+                                                   np.zeros((3, 1))]), K)
+
+
+def test_sample_pairs_regression(sample_calibration) -> None:
+    """The 13 OpenCV sample pairs: numbers measured when the method was written, with a
+    tolerance that fails if corner refinement or the fit gets worse."""
+    result = sample_calibration.result
+    rig = result.rig
+    assert rig.model == "pinhole"
+    assert result.pairs_found == 13 and len(rig.views_used) >= 12
+    assert rig.rms_stereo < 0.22           # measured 0.203; OpenCV's best recipe 0.268
+    assert rig.rectified_dy_rms < 0.15     # measured 0.139; OpenCV's best recipe 0.183
+    assert rig.baseline == pytest.approx(0.0832, rel=0.01)
+    assert rig.K1[0, 0] == pytest.approx(533.5, rel=0.01)
+    assert not is_degenerate_projection(rig.P1, rig.K1)
+    assert rig.roi1[2] > 500 and rig.roi1[3] > 380
+    assert set(result.cv_errors) == {"plumb_bob", "rational", "equidistant"}

@@ -270,7 +270,7 @@ def _fit_pinhole_stereo(distortion: str, obj: np.ndarray, left: Sequence[np.ndar
                                       D2.copy(), size, None, None, flags=flags,
                                       criteria=_CRITERIA)
     _, K1, D1, K2, D2, R, T, _, _, rvecs, tvecs, _ = out
-    n = len(D1.reshape(-1)) if distortion == "rational" else 5
+    n = 8 if distortion == "rational" else 5
     return StereoFit(distortion, K1, D1.reshape(-1)[:n], K2, D2.reshape(-1)[:n], R,
                      T.reshape(3), np.array([r.reshape(3) for r in rvecs]),
                      np.array([t.reshape(3) for t in tvecs]), np.zeros(0), float("nan"))

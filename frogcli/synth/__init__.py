@@ -1,0 +1,1 @@
+"""Synthetic data generators (images seen through known cameras) for tests and demos."""

@@ -256,15 +256,21 @@ def bench_set(folder: Path, console: Console) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sets", nargs="+", default=["calib-opencv", "calib-mynteye"])
+    parser.add_argument("--sets", nargs="*", default=["calib-opencv", "calib-mynteye"])
+    parser.add_argument("--dirs", nargs="+", type=Path, default=[],
+                        help="other folders of 9x6 chessboard pairs to bench the same way")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     console = Console(width=150)
     root = shared_data() / "stereo"
-    if not root.is_dir():
-        console.print(f"shared data not found at {root}: set FROG_SHARED_DATA; skipping")
+    folders = list(args.dirs)
+    if root.is_dir():
+        folders = [root / name for name in args.sets] + folders
+    else:
+        console.print(f"shared data not found at {root}: set FROG_SHARED_DATA")
+    if not folders:
         return 0
-    results = [bench_set(root / name, console) for name in args.sets]
+    results = [bench_set(folder, console) for folder in folders]
     if args.json:
         args.json.write_text(json.dumps(results, indent=2, default=str))
     ok = all(all(r["verdict"].values()) for r in results)

@@ -3,13 +3,18 @@ corners:
   use_sb: true            # findChessboardCornersSB first ...
   fallback: true          # ... then the classic detector + cornerSubPix
   workers: 2              # threads for detection and cross-validation
-  # cornerSubPix half-windows tried, as fractions of the square size in px; chosen by
-  # cross-validated reprojection error together with the lens model
-  window_fractions: [0.15, 0.25, 0.35, 0.5]
+  # sub-pixel refinements tried; the corners the lens models fit best win.
+  #   detector          the detector's corners as they are
+  #   subpix:W[:B]      cv2.cornerSubPix, half-window W after a Gaussian blur of sigma B
+  #   saddle:W[:B]      saddle point of a quadratic fitted to the blurred image in window W
+  # (W and B are fractions of the square size in px)
+  refinements: [detector, "subpix:0.15", "subpix:0.25", "subpix:0.35", "subpix:0.5",
+                "saddle:0.1:0.03", "saddle:0.15:0.03", "saddle:0.25:0.03"]
   # fronto-parallel re-localisation of the corners (Datta et al. 2009), kept if it helps
   frontal_refinement: true
   frontal_px_per_square: 60
-  frontal_window_fractions: [0.25, 0.3, 0.35, 0.4]
+  frontal_refinements: ["subpix:0.3", "subpix:0.4", "subpix:0.3:0.033", "subpix:0.4:0.033",
+                        "saddle:0.15:0.03", "saddle:0.25:0.03"]
 model:
   candidates: [pinhole, rational, fisheye]   # --model overrides with one of them
   cv_folds: 5

@@ -60,4 +60,4 @@ def test_forced_model_is_used(tmp_path: Path) -> None:
     config = replace(config, model=replace(config.model, candidates=("rational",)))
     run = calibrate_folder(tmp_path, (9, 6), 0.025, config)
     assert run.result.rig.distortion == "rational" and len(run.result.rig.D1) == 8
-    assert set(run.result.cv_errors) == {"rational"}  # the window is still chosen by CV
+    assert run.result.cv_errors == {}  # a forced model is not cross-validated

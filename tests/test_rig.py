@@ -33,7 +33,7 @@ def _rig(distortion: str = "plumb_bob") -> StereoRig:
                      P1=P1, P2=P2, Q=Q, roi1=roi1, roi2=roi2, rms_stereo=0.2,
                      rectified_dy_rms=0.1, per_view_rms=np.array([0.1, 0.2]),
                      views_used=("left01.jpg", "left02.jpg"), views_rejected=("left03.jpg",),
-                     board=(9, 6), square_size=0.025, corner_window_fraction=0.15)
+                     board=(9, 6), square_size=0.025, corner_refinement="saddle:0.15:0.03")
 
 
 def _assert_same(a: StereoRig, b: StereoRig) -> None:
@@ -42,7 +42,7 @@ def _assert_same(a: StereoRig, b: StereoRig) -> None:
         np.testing.assert_allclose(getattr(a, key), getattr(b, key), rtol=1e-12, atol=1e-12)
     for key in ("model", "distortion", "image_size", "roi1", "roi2", "views_used",
                 "views_rejected", "board", "square_size", "rms_stereo", "rectified_dy_rms",
-                "corner_window_fraction"):
+                "corner_refinement"):
         assert getattr(a, key) == getattr(b, key), key
 
 

@@ -78,6 +78,8 @@ def register(app: typer.Typer) -> None:
             console.warn(f"{path} has no partner image and was skipped")
         for name in result.not_found:
             console.warn(f"board not found in both images of {name}: pair skipped")
+        for name, why in result.skipped_models.items():
+            console.warn(f"lens model {name} set aside: {why}")
         for name, rms in result.rejected.items():
             console.warn(f"view {name} rejected: RMS {rms:.3f} px, far above the rest")
         write_rig(output, rig, force)
@@ -98,8 +100,9 @@ def register(app: typer.Typer) -> None:
                 "pairs_total": result.pairs_total,
                 "pairs_found": result.pairs_found,
                 "flipped": list(result.flipped),
-                "corner_window_fraction": result.window_fraction,
-                "frontal_window_fraction": result.frontal_window_fraction,
+                "skipped_models": result.skipped_models,
+                "corner_refinement": result.refinement,
+                "frontal_refinement": result.frontal,
                 "output": str(output),
                 "config": config_to_dict(config),
             })
@@ -118,10 +121,8 @@ def register(app: typer.Typer) -> None:
         for i, (K, D) in enumerate(((rig.K1, rig.D1), (rig.K2, rig.D2)), start=1):
             rows.append((f"camera {i}", f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} "
                                         f"cy {K[1, 2]:.2f} D {np.array2string(D, precision=4)}"))
-        rows.append(("corner refinement", f"cornerSubPix half-window "
-                      f"{result.window_fraction:g} of a square"
-                      + (f", fronto-parallel ({result.frontal_window_fraction:g})"
-                         if result.frontal_window_fraction else "")))
+        rows.append(("corner refinement", result.refinement
+                     + (f", then fronto-parallel {result.frontal}" if result.frontal else "")))
         if result.cv_errors:
             rows.append(("held-out error", ", ".join(
                 f"{name} {err:.4f} px" for name, err in result.cv_errors.items())))

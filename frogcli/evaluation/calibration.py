@@ -71,11 +71,14 @@ def evaluate_rig(rig: StereoRig, stereo_dir: Path, workers: int = 2) -> dict:
     for c in corners:
         if not c.ok:
             continue
-        # The same sub-pixel refinement the calibration chose, so errors compare.
-        c = replace(c, left=refine_corners(c.left_image, c.left, rig.board,
-                                           rig.corner_window_fraction),
-                    right=refine_corners(c.right_image, c.right, rig.board,
-                                         rig.corner_window_fraction))
+        # The same corner refinement the calibration chose, so the errors compare.
+        try:
+            c = replace(c, left=refine_corners(c.left_image, c.left, rig.board,
+                                               rig.corner_refinement),
+                        right=refine_corners(c.right_image, c.right, rig.board,
+                                             rig.corner_refinement))
+        except ValueError as exc:
+            raise DataError(f"rig {exc}: re-create the rig with frog calibrate") from None
         dy = (rectify_points(rig.model, c.left, rig.K1, rig.D1, rig.R1, rig.P1)[:, 1]
               - rectify_points(rig.model, c.right, rig.K2, rig.D2, rig.R2, rig.P2)[:, 1])
         rv_l, tv_l = _pose(rig, obj, c.left, rig.K1, rig.D1)

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
-from frogcli.geometry.corners import PairCorners, refine_corners
+from frogcli.geometry.corners import PairCorners, parse_refinement, refine_corners
 from frogcli.geometry.rig import DISTORTIONS, StereoRig, rectify_points
 
 Distortion = Literal["plumb_bob", "rational", "equidistant"]
@@ -37,15 +37,19 @@ class CornerConfig:
     use_sb: bool = True
     fallback: bool = True
     workers: int = 2
-    # cornerSubPix half-windows tried, as fractions of the square size in px; the one whose
-    # corners give the smallest held-out error wins.
-    window_fractions: tuple[float, ...] = (0.15, 0.25, 0.35, 0.5)
-    # Re-locate corners in a fronto-parallel view of the board (Datta et al. 2009) with each
-    # of these cornerSubPix half-windows (fractions of a square), keeping the result with the
-    # lowest reprojection error, or the plain corners when none improves on them.
+    # Corner refinements tried (see frogcli.geometry.corners.refine_corners: window and blur
+    # are fractions of the square size); the corners the lens models fit best win.
+    refinements: tuple[str, ...] = (
+        "detector", "subpix:0.15", "subpix:0.25", "subpix:0.35", "subpix:0.5",
+        "saddle:0.1:0.03", "saddle:0.15:0.03", "saddle:0.25:0.03")
+    # Re-locate corners in a fronto-parallel view of the board (Datta et al. 2009), sampled
+    # at frontal_px_per_square, with each of these refinements; the best is kept when it
+    # lowers the stereo reprojection error.
     frontal_refinement: bool = True
     frontal_px_per_square: int = 60
-    frontal_window_fractions: tuple[float, ...] = (0.25, 0.3, 0.35, 0.4)
+    frontal_refinements: tuple[str, ...] = (
+        "subpix:0.3", "subpix:0.4", "subpix:0.3:0.033", "subpix:0.4:0.033",
+        "saddle:0.15:0.03", "saddle:0.25:0.03")
 
 
 @dataclass(frozen=True)
@@ -93,8 +97,13 @@ class CalibrateConfig:
                                  f"(choose from {', '.join(MODEL_NAMES)})")
         if not self.model.candidates:
             raise ConfigError("model.candidates must name at least one model")
-        if not self.corners.window_fractions or min(self.corners.window_fractions) <= 0:
-            raise ConfigError("corners.window_fractions must list positive fractions")
+        if not self.corners.refinements:
+            raise ConfigError("corners.refinements must name at least one refinement")
+        for spec in (*self.corners.refinements, *self.corners.frontal_refinements):
+            try:
+                parse_refinement(spec)
+            except ValueError as exc:
+                raise ConfigError(f"corners: {exc}") from None
         if self.model.cv_folds < 2:
             raise ConfigError("model.cv_folds must be at least 2")
         if not -1.0 <= self.rectify.alpha <= 1.0:
@@ -149,8 +158,9 @@ class CalibrationResult:
     pairs_total: int
     flipped: tuple[str, ...]
     not_found: tuple[str, ...]
-    window_fraction: float = 0.0
-    frontal_window_fraction: float = 0.0
+    refinement: str = "detector"
+    frontal: str = ""
+    skipped_models: dict[str, str] = field(default_factory=dict)
 
 
 def board_object_points(board: tuple[int, int], square: float) -> np.ndarray:
@@ -359,10 +369,16 @@ def choose_model(cv_errors: dict[str, float], tolerance: float) -> str:
     return min(cv_errors, key=cv_errors.__getitem__)
 
 
+def rank_models(cv_errors: dict[str, float], tolerance: float) -> list[str]:
+    """:func:`choose_model`'s pick first, then the others by held-out error."""
+    first = choose_model(cv_errors, tolerance)
+    return [first, *sorted((m for m in cv_errors if m != first), key=cv_errors.__getitem__)]
+
+
 def frontal_refine(gray: np.ndarray, distortion: str, obj: np.ndarray, board: tuple[int, int],
                    square: float, K: np.ndarray, D: np.ndarray, rvec: np.ndarray,
                    tvec: np.ndarray, px_per_square: int = 60,
-                   window_fraction: float = 0.3) -> np.ndarray | None:
+                   refinement: str = "subpix:0.3") -> np.ndarray | None:
     """Re-locate the corners of one view in a fronto-parallel image of the board.
 
     The image is resampled onto the board plane through the current calibration, where every
@@ -391,12 +407,9 @@ def frontal_refine(gray: np.ndarray, distortion: str, obj: np.ndarray, board: tu
     frontal = cv2.remap(gray, np.ascontiguousarray(maps[..., 0]),
                         np.ascontiguousarray(maps[..., 1]), cv2.INTER_CUBIC,
                         borderMode=cv2.BORDER_REPLICATE)
-    start = ((obj[:, :2] / square + 1) * px_per_square).astype(np.float32).reshape(-1, 1, 2)
-    half = max(2, round(window_fraction * px_per_square))
-    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
-    found = cv2.cornerSubPix(frontal, start.copy(), (half, half), (-1, -1), criteria)
-    found = found.reshape(-1, 2).astype(np.float64)
-    if np.abs(found - start.reshape(-1, 2)).max() > 0.5 * px_per_square:
+    start = (obj[:, :2] / square + 1) * px_per_square
+    found = refine_corners(frontal, start, board, refinement)
+    if np.abs(found - start).max() > 0.5 * px_per_square:
         return None
     on_board = np.hstack([(found / px_per_square - 1) * square, np.zeros((len(found), 1))])
     return project(distortion, on_board, rvec, tvec, K, D)
@@ -428,22 +441,26 @@ def rectify(fit: StereoFit, size: tuple[int, int], alpha: float
             ) -> tuple[np.ndarray, ...]:
     """Rectification ``R1, R2, P1, P2, Q, roi1, roi2`` of a fit (OpenCV conventions).
 
-    The rotations come from ``cv2.stereoRectify`` (they depend only on ``R`` and ``T``). For
-    pinhole lenses OpenCV's projections are kept when they are sound; for fisheye lenses, and
-    whenever OpenCV's result is degenerate (``cv2.fisheye.stereoRectify`` can collapse the focal
-    length to almost zero on narrow lenses), the projections are computed here from where the
-    image borders land (:func:`rectified_projections`).
+    The rotations come from ``cv2.stereoRectify`` (they depend only on ``R`` and ``T``). The
+    projections are computed here, for every lens model alike, from where the image borders
+    land after exact (iterated) undistortion (:func:`rectified_projections`): OpenCV's own
+    (``cv2.stereoRectify`` undistorts the border with five iterations,
+    ``cv2.fisheye.stereoRectify`` has its own rule) agree with it on mild lenses but can
+    collapse or explode the focal length under strong distortion (seen here: 0.0013 px and
+    2527 px for cameras of 530 and 710 px), and the rectified camera should not depend on
+    which lens model won. Raises :class:`DataError` if the result is degenerate.
     """
-    R1, R2, P1, P2, Q, roi1, roi2 = cv2.stereoRectify(
-        fit.K1, fit.D1 if fit.model == "pinhole" else None, fit.K2,
-        fit.D2 if fit.model == "pinhole" else None, size, fit.R, fit.T.reshape(3, 1),
-        flags=cv2.CALIB_ZERO_DISPARITY, alpha=alpha)
-    if fit.model == "fisheye" or is_degenerate_projection(P1, fit.K1) or \
-            is_degenerate_projection(P2, fit.K2):
-        P1, P2, Q = rectified_projections(fit, size, R1, R2, alpha)
-        roi1 = valid_roi(fit, size, (R1, R2, P1, P2), "left")
-        roi2 = valid_roi(fit, size, (R1, R2, P1, P2), "right")
-    return R1, R2, P1, P2, Q, tuple(int(v) for v in roi1), tuple(int(v) for v in roi2)
+    R1, R2, *_ = cv2.stereoRectify(fit.K1, None, fit.K2, None, size, fit.R,
+                                   fit.T.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY,
+                                   alpha=alpha)
+    P1, P2, Q = rectified_projections(fit, size, R1, R2, alpha)
+    if is_degenerate_projection(P1, fit.K1):
+        raise DataError(f"the rectified focal length {P1[0, 0]:.4g} px is implausible for a "
+                        f"camera of {fit.K1[0, 0]:.4g} px: add views covering the whole image, "
+                        "or try --alpha 0.5")
+    roi1 = valid_roi(fit, size, (R1, R2, P1, P2), "left")
+    roi2 = valid_roi(fit, size, (R1, R2, P1, P2), "right")
+    return R1, R2, P1, P2, Q, roi1, roi2
 
 
 def is_degenerate_projection(P: np.ndarray, K: np.ndarray) -> bool:
@@ -483,7 +500,18 @@ def rectified_projections(fit: StereoFit, size: tuple[int, int], R1: np.ndarray,
         edges = {}
         for name, pts in _border_points(size).items():
             norm = rectify_points(fit.model, pts, K, D, Rr, np.eye(3))
-            edges[name] = np.clip(norm[np.isfinite(norm).all(axis=1)], -limit, limit)
+            # Beyond the range where the lens polynomial is invertible the undistortion fails
+            # (OpenCV marks such points with -1e6) or folds back; keep border points whose
+            # ray projects back onto them.
+            rays = np.hstack([norm, np.ones((len(norm), 1))]) @ Rr  # rectified -> camera
+            with np.errstate(all="ignore"):
+                back = project(fit.distortion, rays, np.zeros(3), np.zeros(3), K, D)
+                ok = (np.isfinite(norm).all(axis=1) & (np.abs(norm) < 1e4).all(axis=1)
+                      & (rays[:, 2] > 0) & (np.linalg.norm(back - pts, axis=1) < 0.5))
+            edges[name] = np.clip(norm[ok], -limit, limit)
+        if any(len(e) == 0 for e in edges.values()):
+            raise DataError("the lens model cannot be inverted along a whole image border: "
+                            "add views with the board near the image edges")
         inner = [max(inner[0], edges["left"][:, 0].max()), max(inner[1], edges["top"][:, 1].max()),
                  min(inner[2], edges["right"][:, 0].min()),
                  min(inner[3], edges["bottom"][:, 1].min())]
@@ -591,49 +619,61 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
         if progress is not None:
             progress(stage, done, total)
 
-    def refined(fraction: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        return ([refine_corners(c.left_image, c.left, board, fraction) for c in usable],
-                [refine_corners(c.right_image, c.right, board, fraction) for c in usable])
+    # 1. Which corners: the detector's, or cornerSubPix with some window and pre-blur. All
+    #    are compared under the same lens models, so the lowest reprojection error means the
+    #    corners closest to where a lens could have put them.
+    refinements = list(config.corners.refinements)
+    by_refinement = {r: _refined(usable, board, r) for r in refinements}
+    jobs = [(r, m) for r in refinements for m in candidates]
+    fitted: dict[tuple[str, str], float] = {}
 
-    fractions = config.corners.window_fractions
-    by_window = {f: refined(f) for f in fractions}
-    grid = [(f, m) for f in fractions for m in candidates]
-    scores: dict[tuple[float, str], float] = {}
-    if len(grid) > 1:
-        def score(job: tuple[float, str]) -> float:
-            return cross_validate(job[1], obj, by_window[job[0]], size, config.model.cv_folds)
+    def mono_score(job: tuple[str, str]) -> float:
+        left, right = by_refinement[job[0]]
+        try:
+            return float(np.hypot(calibrate_mono(job[1], obj, left, size)[2],
+                                  calibrate_mono(job[1], obj, right, size)[2]))
+        except cv2.error:
+            return float("inf")
 
-        report("choosing window and lens", 0, len(grid))
+    stage = "refining corners"
+    with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
+        for i, (job, value) in enumerate(zip(jobs, pool.map(mono_score, jobs), strict=True)):
+            fitted[job] = value
+            report(stage, i + 1, len(jobs))
+    refinement = min(refinements, key=lambda r: min(fitted[(r, m)] for m in candidates))
+    left, right = by_refinement[refinement]
+
+    # 2. Which lens model: cross-validated over views, so extra coefficients must earn
+    #    their place by predicting views they were not fitted to.
+    cv_errors: dict[str, float] = {}
+    if len(candidates) > 1:
+        def held_out(model: str) -> float:
+            return cross_validate(model, obj, (left, right), size, config.model.cv_folds)
+
+        stage = "choosing the lens model"
         with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
-            for i, (job, value) in enumerate(zip(grid, pool.map(score, grid), strict=True)):
-                scores[job] = value
-                report("choosing window and lens", i + 1, len(grid))
-    cv_errors = {m: min(scores[(f, m)] for f in fractions) for m in candidates} if scores else {}
-    chosen = choose_model(cv_errors, config.model.simpler_tolerance) if cv_errors else \
-        candidates[0]
-    window = (min(fractions, key=lambda f: scores[(f, chosen)]) if scores else fractions[0])
-    left, right = by_window[window]
-
+            for i, (model, value) in enumerate(zip(candidates, pool.map(held_out, candidates),
+                                                   strict=True)):
+                cv_errors[model] = value
+                report(stage, i + 1, len(candidates))
+    ranking = (rank_models(cv_errors, config.model.simpler_tolerance) if cv_errors
+               else candidates)
+    skipped: dict[str, str] = {}
     total = config.reject.rounds + 2
-    fit, keep, rejected = _fit_rejecting(chosen, obj, left, right, names, size, config.reject,
-                                         lambda done: report("fitting", done, total))
-    frontal_window = 0.0
-    if config.corners.frontal_refinement:
-        kept = np.flatnonzero(keep)
-        base = fit
-        for fraction in config.corners.frontal_window_fractions:
-            new_left, new_right = _frontal_views(usable, kept, base, chosen, obj, board, square,
-                                                 left, right, config.corners, fraction)
-            refit = fit_stereo(chosen, obj, [new_left[i] for i in kept],
-                               [new_right[i] for i in kept], size)
-            if refit.rms < fit.rms:
-                fit, frontal_window = refit, fraction
-                best_left, best_right = new_left, new_right
-        if frontal_window:
-            left, right = best_left, best_right
+    for chosen in ranking:
+        try:
+            fit, keep, rejected, left, right, frontal, rectification = _fit_model(
+                chosen, usable, obj, board, square, left, right, names, size, config,
+                lambda done: report("fitting", done, total))
+            break
+        except DataError as exc:
+            # A lens model that cannot be inverted over the image, or rectifies to nonsense,
+            # does not describe this camera: fall back to the next best one.
+            if chosen == ranking[-1]:
+                raise
+            skipped[chosen] = str(exc)
     report("fitting", total, total)
-
-    R1, R2, P1, P2, Q, roi1, roi2 = rectify(fit, size, config.rectify.alpha)
+    R1, R2, P1, P2, Q, roi1, roi2 = rectification
     E, F = essential_fundamental(fit)
     used_left = [p for p, k in zip(left, keep, strict=True) if k]
     used_right = [p for p, k in zip(right, keep, strict=True) if k]
@@ -644,29 +684,76 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
                     per_view_rms=fit.per_view_rms,
                     views_used=tuple(n for n, k in zip(names, keep, strict=True) if k),
                     views_rejected=tuple(rejected), board=board, square_size=square,
-                    corner_window_fraction=window)
+                    corner_refinement=refinement)
     dy = rectified_dy(rig, used_left, used_right)
     rig = replace(rig, rectified_dy_rms=float(np.sqrt(np.mean(dy**2))))
     return CalibrationResult(rig=rig, fit=fit, cv_errors=cv_errors, rejected=rejected,
                              pairs_found=len(usable), pairs_total=len(corners),
                              flipped=tuple(c.name for c in usable if c.flipped),
-                             not_found=not_found, window_fraction=window,
-                             frontal_window_fraction=frontal_window)
+                             not_found=not_found, refinement=refinement, frontal=frontal,
+                             skipped_models=skipped)
+
+
+def _fit_model(chosen: str, usable: Sequence[PairCorners], obj: np.ndarray,
+               board: tuple[int, int], square: float, left: list[np.ndarray],
+               right: list[np.ndarray], names: Sequence[str], size: tuple[int, int],
+               config: CalibrateConfig, progress: Callable[[int], None]) -> tuple:
+    """Fit one lens model with view rejection, try fronto-parallel corners, rectify.
+
+    Returns ``(fit, keep, rejected, left, right, frontal, rectification)``.
+    """
+    fit, keep, rejected = _fit_rejecting(chosen, obj, left, right, names, size, config.reject,
+                                         progress)
+    # Fronto-parallel re-localisation through the fitted cameras; the variant whose corners
+    # both cameras fit best is tried, and kept if the stereo error drops.
+    frontal = ""
+    if config.corners.frontal_refinement and config.corners.frontal_refinements:
+        kept = np.flatnonzero(keep)
+        variants = list(config.corners.frontal_refinements)
+
+        def frontal_variant(variant: str) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
+            new_left, new_right = _frontal_views(usable, kept, fit, chosen, obj, board, square,
+                                                 left, right, config.corners, variant)
+            try:
+                score = float(np.hypot(
+                    calibrate_mono(chosen, obj, [new_left[i] for i in kept], size)[2],
+                    calibrate_mono(chosen, obj, [new_right[i] for i in kept], size)[2]))
+            except cv2.error:
+                score = float("inf")
+            return score, new_left, new_right
+
+        with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
+            tried = dict(zip(variants, pool.map(frontal_variant, variants), strict=True))
+        best = min(tried, key=lambda v: tried[v][0])
+        _, new_left, new_right = tried[best]
+        refit = fit_stereo(chosen, obj, [new_left[i] for i in kept],
+                           [new_right[i] for i in kept], size)
+        if refit.rms < fit.rms:
+            fit, left, right, frontal = refit, new_left, new_right, best
+    rectification = rectify(fit, size, config.rectify.alpha)
+    return fit, keep, rejected, left, right, frontal, rectification
+
+
+def _refined(usable: Sequence[PairCorners], board: tuple[int, int], spec: str
+             ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Left and right corners of every pair, refined by one ``spec``."""
+    return ([refine_corners(c.left_image, c.left, board, spec) for c in usable],
+            [refine_corners(c.right_image, c.right, board, spec) for c in usable])
 
 
 def _frontal_views(usable: Sequence[PairCorners], kept: np.ndarray, fit: StereoFit,
                    distortion: str, obj: np.ndarray, board: tuple[int, int], square: float,
                    left: Sequence[np.ndarray], right: Sequence[np.ndarray],
-                   config: CornerConfig, fraction: float
+                   config: CornerConfig, spec: str
                    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Corners of the kept views re-located fronto-parallel (others unchanged)."""
     new_left, new_right = list(left), list(right)
     for j, i in enumerate(kept):
         c = usable[i]
         pl = frontal_refine(c.left_image, distortion, obj, board, square, fit.K1, fit.D1,
-                            fit.rvecs[j], fit.tvecs[j], config.frontal_px_per_square, fraction)
+                            fit.rvecs[j], fit.tvecs[j], config.frontal_px_per_square, spec)
         pr = frontal_refine(c.right_image, distortion, obj, board, square, fit.K2, fit.D2,
-                            *right_pose(fit, j), config.frontal_px_per_square, fraction)
+                            *right_pose(fit, j), config.frontal_px_per_square, spec)
         if pl is not None and pr is not None:
             new_left[i], new_right[i] = pl, pr
     return new_left, new_right

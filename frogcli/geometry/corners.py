@@ -97,22 +97,111 @@ def square_size_px(corners: np.ndarray, board: tuple[int, int]) -> float:
     return float(min(np.median(along_rows), np.median(along_cols)))
 
 
-def refine_corners(gray: np.ndarray, corners: np.ndarray, board: tuple[int, int],
-                   window_fraction: float) -> np.ndarray:
-    """``cornerSubPix`` with a half-window of ``window_fraction`` times the square size.
+def parse_refinement(spec: str) -> tuple[str, float, float]:
+    """``"saddle:0.15:0.03"`` -> ``("saddle", 0.15, 0.03)``; see :func:`refine_corners`.
 
-    The best window depends on blur, noise and distortion (small for sharp, small boards;
-    large for blurred wide-angle images), which is why calibration chooses it from data.
+    Raises
+    ------
+    ValueError
+        Unknown method or a non-positive window.
+    """
+    method, *numbers = spec.split(":")
+    if method == "detector" and not numbers:
+        return method, 0.0, 0.0
+    if method not in ("subpix", "saddle") or not 1 <= len(numbers) <= 2:
+        raise ValueError(f"corner refinement {spec!r}: expected 'detector', "
+                         "'subpix:WINDOW[:BLUR]' or 'saddle:WINDOW[:BLUR]'")
+    try:
+        window, blur = float(numbers[0]), float(numbers[1]) if len(numbers) == 2 else 0.0
+    except ValueError:
+        raise ValueError(f"corner refinement {spec!r}: WINDOW and BLUR must be numbers") from None
+    if window <= 0 or blur < 0:
+        raise ValueError(f"corner refinement {spec!r}: WINDOW must be > 0 and BLUR >= 0")
+    return method, window, blur
+
+
+def refine_corners(gray: np.ndarray, corners: np.ndarray, board: tuple[int, int],
+                   spec: str) -> np.ndarray:
+    """Sub-pixel corners by one refinement ``spec`` (window and blur as fractions of a square).
+
+    - ``detector``: the corners as detected.
+    - ``subpix:W[:B]``: ``cv2.cornerSubPix`` with half-window ``W`` after a Gaussian pre-blur
+      of sigma ``B``.
+    - ``saddle:W[:B]``: the saddle point of a quadratic surface fitted (Gaussian-weighted least
+      squares) to the blurred image in a half-window ``W``, iterated (:func:`saddle_refine`).
+
+    The best choice depends on blur, noise, compression and distortion, which is why
+    calibration picks it from the data.
+
+    Returns
+    -------
+    (N, 2) float64 corners.
+    """
+    method, window, blur = parse_refinement(spec)
+    if method == "detector":
+        return np.asarray(corners, dtype=np.float64)
+    square = square_size_px(corners, board)
+    if method == "saddle":
+        return saddle_refine(gray, corners, window * square, blur * square)
+    half = int(max(2, round(window * square)))
+    if blur > 0:
+        gray = cv2.GaussianBlur(gray, (0, 0), blur * square)
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
+    refined = cv2.cornerSubPix(gray, corners.astype(np.float32).reshape(-1, 1, 2),
+                               (half, half), (-1, -1), criteria)
+    return refined.reshape(-1, 2).astype(np.float64)
+
+
+def saddle_refine(gray: np.ndarray, corners: np.ndarray, half_window: float,
+                  blur_sigma: float, iterations: int = 3) -> np.ndarray:
+    """Chessboard corners as saddle points of a locally fitted quadratic surface.
+
+    Around each corner the blurred image is fitted by ``a x² + b xy + c y² + d x + e y + f``
+    (least squares, Gaussian weights); the saddle, where the gradient vanishes, is the new
+    corner; repeated ``iterations`` times. All corners are sampled in one ``cv2.remap``
+    per iteration. A step that leaves the window, or a surface that is not a saddle,
+    keeps the previous position.
+
+    Parameters
+    ----------
+    gray : (H, W) uint8
+    corners : (N, 2) float
+        Starting ``(x, y)`` px, within about a third of the window of the truth.
+    half_window, blur_sigma : float
+        px.
 
     Returns
     -------
     (N, 2) float64 refined corners.
     """
-    half = int(max(2, round(window_fraction * square_size_px(corners, board))))
-    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
-    refined = cv2.cornerSubPix(gray, corners.astype(np.float32).reshape(-1, 1, 2),
-                               (half, half), (-1, -1), criteria)
-    return refined.reshape(-1, 2).astype(np.float64)
+    h = max(2, round(float(half_window)))
+    image = gray.astype(np.float32)
+    if blur_sigma > 0:
+        image = cv2.GaussianBlur(image, (0, 0), max(0.5, blur_sigma))
+    yy, xx = np.mgrid[-h:h + 1, -h:h + 1].astype(np.float64)
+    x, y = xx.ravel(), yy.ravel()
+    weights = np.exp(-(x**2 + y**2) / (2 * (h / 1.5) ** 2))
+    design = np.stack([x**2, x * y, y**2, x, y, np.ones_like(x)], axis=1)
+    weighted = design * weights[:, None]
+    solve = np.linalg.solve(design.T @ weighted, weighted.T)  # (6, n): coefficients per patch
+    pts = np.asarray(corners, dtype=np.float64).reshape(-1, 2).copy()
+    n = len(pts)
+    for _ in range(iterations):
+        map_x = (pts[:, 0:1] + x[None, :]).astype(np.float32)
+        map_y = (pts[:, 1:2] + y[None, :]).astype(np.float32)
+        patches = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        a, b, c, d, e, _ = solve @ patches.T  # each (n,)
+        det = 4 * a * c - b * b
+        saddle = det < -1e-9  # a saddle has a Hessian of negative determinant
+        safe = np.where(saddle, det, 1.0)
+        dx = (-2 * c * d + b * e) / safe
+        dy = (b * d - 2 * a * e) / safe
+        ok = saddle & (np.abs(dx) < h) & (np.abs(dy) < h)
+        pts[ok] += np.stack([dx[ok], dy[ok]], axis=1)
+        if n and np.max(np.abs(np.where(ok, dx, 0))) < 1e-3:
+            break
+    return pts
 
 
 def match_corner_order(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, bool]:

@@ -41,9 +41,10 @@ class StereoRig:
         Rectification rotations, projections (px) and disparity-to-depth matrix.
     roi1, roi2 : (int, int, int, int)
         Valid rectangles ``(x, y, w, h)`` of the rectified images.
-    corner_window_fraction : float
-        The ``cornerSubPix`` half-window (fraction of a square) calibration chose, reused when
-        checking the rig on new chessboard views.
+    corner_refinement : str
+        The corner refinement calibration chose (see
+        :func:`frogcli.geometry.corners.refine_corners`), reused when checking the rig on new
+        chessboard views.
     """
 
     model: str
@@ -72,7 +73,7 @@ class StereoRig:
     views_rejected: tuple[str, ...] = ()
     board: tuple[int, int] = (0, 0)
     square_size: float = 1.0
-    corner_window_fraction: float = 0.25
+    corner_refinement: str = "subpix:0.25"
 
     @property
     def baseline(self) -> float:

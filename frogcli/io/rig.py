@@ -68,7 +68,7 @@ def write_rig(path: Path, rig: StereoRig, force: bool = False) -> None:
             fs.endWriteStruct()
         fs.write("board", f"{rig.board[0]}x{rig.board[1]}")
         fs.write("square_size", float(rig.square_size))
-        fs.write("corner_window_fraction", float(rig.corner_window_fraction))
+        fs.write("corner_refinement", rig.corner_refinement)
         fs.release()
 
 
@@ -164,7 +164,7 @@ def _from_values(path: Path, values: dict[str, object]) -> StereoRig:
         views_used=names("views_used"), views_rejected=names("views_rejected"),
         board=(int(cols or 0), int(rows or 0)),
         square_size=float(values.get("square_size", 1.0)),  # type: ignore[arg-type]
-        corner_window_fraction=float(values.get("corner_window_fraction", 0.25)),  # type: ignore[arg-type]
+        corner_refinement=str(values.get("corner_refinement", "subpix:0.25")),
     )
 
 
@@ -182,7 +182,7 @@ def _to_artefact(rig: StereoRig) -> Artefact:
              "image_height": rig.height, "alpha": rig.alpha, "rms_stereo": rig.rms_stereo,
              "rectified_dy_rms": rig.rectified_dy_rms, "baseline": rig.baseline,
              "board": f"{rig.board[0]}x{rig.board[1]}", "square_size": rig.square_size,
-             "corner_window_fraction": rig.corner_window_fraction}
+             "corner_refinement": rig.corner_refinement}
     metrics = {"rms_stereo": rig.rms_stereo, "rectified_dy_rms": rig.rectified_dy_rms,
                "views_used": len(rig.views_used), "views_rejected": len(rig.views_rejected)}
     return Artefact(format=RIG_FORMAT, format_version=RIG_FORMAT_VERSION, arrays=arrays,

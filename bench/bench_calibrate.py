@@ -12,12 +12,14 @@ on findChessboardCornersSB corners:
 Every rms is recomputed with one formula (sqrt of the mean squared Euclidean residual over
 both cameras, what cv2.stereoCalibrate reports) from the parameters each method returned;
 rectified dy is the RMS of y_left - y_right of the corners after undistortion and
-rectification at the same alpha as frog (0), plus dy@f, dy rescaled to the camera's own focal
-length, which does not reward shrinking the rectified image. A recipe whose rectification is
-degenerate (focal length collapsed, rows squashed, corners thrown out of the image) is shown
-but does not count. Times are ratios to recipe b in the same run.
+rectification at the same alpha for all (--alpha, default 0 as frog's default), plus dy@f,
+dy rescaled to the camera's own focal length, which does not reward shrinking the image.
+A recipe whose rectification is degenerate (focal length collapsed, rows squashed, corners
+thrown out of the image) is shown but does not count. Times are ratios to recipe b in the
+same run.
 
-Usage: python bench/bench_calibrate.py [--sets calib-opencv calib-mynteye] [--json OUT]
+Usage: python bench/bench_calibrate.py [--sets calib-opencv calib-mynteye] [--dirs DIR ...]
+                                       [--alpha 0] [--json OUT]
 """
 
 from __future__ import annotations
@@ -139,8 +141,8 @@ def recipe_c(obj, left, right, size):
     return "equidistant", (rms, K1, D1, K2, D2, R, T, None, None, rvecs, tvecs, None)
 
 
-def evaluate(distortion, out, obj, left, right, size):
-    """Uniform rms, rectified dy at alpha 0, dy at the camera focal, degeneracy verdict."""
+def evaluate(distortion, out, obj, left, right, size, alpha):
+    """Uniform rms, rectified dy at ``alpha``, dy at the camera focal, degeneracy verdict."""
     _, K1, D1, K2, D2, R, T, _, _, rvecs, tvecs, _ = out
     n = {"rational": 8, "plumb_bob": 5, "equidistant": 4}[distortion]
     fit = StereoFit(distortion, K1, np.ravel(D1)[:n], K2, np.ravel(D2)[:n], R, np.ravel(T),
@@ -151,11 +153,11 @@ def evaluate(distortion, out, obj, left, right, size):
     if distortion == "equidistant":
         R1, R2, P1, P2, _ = cv2.fisheye.stereoRectify(
             K1, D1, K2, D2, size, R, T.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY,
-            newImageSize=size, balance=0.0, fov_scale=1.0)
+            newImageSize=size, balance=alpha, fov_scale=1.0)
         model = "fisheye"
     else:
         R1, R2, P1, P2, *_ = cv2.stereoRectify(K1, D1, K2, D2, size, R, T.reshape(3, 1),
-                                               flags=cv2.CALIB_ZERO_DISPARITY, alpha=0)
+                                               flags=cv2.CALIB_ZERO_DISPARITY, alpha=alpha)
         model = "pinhole"
     yl = np.concatenate([rectify_points(model, p, K1, np.ravel(D1)[:n], R1, P1) for p in left])
     yr = np.concatenate([rectify_points(model, p, K2, np.ravel(D2)[:n], R2, P2)
@@ -176,13 +178,14 @@ def evaluate(distortion, out, obj, left, right, size):
             "rectified_focal": float(P1[0, 0]), "degenerate": "; ".join(why)}
 
 
-def run_frog(folder: Path) -> tuple[dict, float]:
+def run_frog(folder: Path, alpha: float) -> tuple[dict, float]:
     with tempfile.TemporaryDirectory() as tmp:
         rig = Path(tmp) / "rig.yaml"
         frog = Path(sys.executable).with_name("frog")
         start = time.perf_counter()
         proc = subprocess.run([str(frog), "calibrate", "--stereo-dir", str(folder), "--board",
-                               "9x6", "-o", str(rig), "--json"], capture_output=True, text=True,
+                               "9x6", "-o", str(rig), "--json", "--alpha", str(alpha)],
+                              capture_output=True, text=True,
                               check=False)
         seconds = time.perf_counter() - start
         if proc.returncode != 0:
@@ -195,7 +198,7 @@ def run_frog(folder: Path) -> tuple[dict, float]:
     return result, seconds
 
 
-def bench_set(folder: Path, console: Console) -> dict:
+def bench_set(folder: Path, console: Console, alpha: float, absolute: bool) -> dict:
     obj = board_object_points(BOARD, SQUARE)
     rows = []
     times = {}
@@ -214,8 +217,8 @@ def bench_set(folder: Path, console: Console) -> dict:
                 continue
             times[(name, corners)] = time.perf_counter() - start + detect_seconds
             rows.append({"method": f"{name} [{corners}]", "pairs": len(left),
-                         **evaluate(distortion, out, obj, left, right, size)})
-    frog, frog_seconds = run_frog(folder)
+                         **evaluate(distortion, out, obj, left, right, size, alpha)})
+    frog, frog_seconds = run_frog(folder, alpha)
     ratio = frog["rectified_focal"] / frog["camera_focal"]
     frog_row = {"method": f"frog ({frog['model']}/{frog['distortion']})",
                 "pairs": frog["n_views_used"], "rms": frog["rms_stereo"],
@@ -223,7 +226,7 @@ def bench_set(folder: Path, console: Console) -> dict:
                 "rectified_focal": frog["rectified_focal"], "degenerate": ""}
     valid = [r for r in rows if "failed" not in r and not r["degenerate"]]
     best = {k: min(r[k] for r in valid) for k in ("rms", "dy", "dy_at_f")}
-    table = Table(title=f"{folder.name}: frog calibrate vs OpenCV recipes (alpha 0)",
+    table = Table(title=f"{folder.name}: frog calibrate vs OpenCV recipes (alpha {alpha:g})",
                   title_justify="left")
     for col in ("method", "pairs", "rms px", "dy px", "dy@f px", "P1 fx", "note"):
         table.add_column(col, justify="left" if col in ("method", "note") else "right")
@@ -240,8 +243,9 @@ def bench_set(folder: Path, console: Console) -> dict:
         "rms_no_worse_than_best_recipe": frog_row["rms"] <= best["rms"],
         "dy_no_worse_than_best_recipe": frog_row["dy"] <= best["dy"],
         "dy_at_f_no_worse_than_best_recipe": frog_row["dy_at_f"] <= best["dy_at_f"],
-        f"dy_at_most_{DY_LIMIT}px": frog_row["dy"] <= DY_LIMIT,
     }
+    if absolute:
+        verdict[f"dy_at_most_{DY_LIMIT}px"] = frog_row["dy"] <= DY_LIMIT
     for key, ok in verdict.items():
         console.print(f"  {'PASS' if ok else 'FAIL'}  {key}")
     console.print(f"  best recipe: rms {best['rms']:.4f}, dy {best['dy']:.4f}, "
@@ -259,18 +263,21 @@ def main() -> int:
     parser.add_argument("--sets", nargs="*", default=["calib-opencv", "calib-mynteye"])
     parser.add_argument("--dirs", nargs="+", type=Path, default=[],
                         help="other folders of 9x6 chessboard pairs to bench the same way")
+    parser.add_argument("--alpha", type=float, default=0.0,
+                        help="rectification alpha for frog and the recipes alike")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     console = Console(width=150)
     root = shared_data() / "stereo"
-    folders = list(args.dirs)
+    folders = [(d, False) for d in args.dirs]
     if root.is_dir():
-        folders = [root / name for name in args.sets] + folders
+        folders = [(root / name, True) for name in args.sets] + folders
     else:
         console.print(f"shared data not found at {root}: set FROG_SHARED_DATA")
     if not folders:
         return 0
-    results = [bench_set(folder, console) for folder in folders]
+    # The 0.15 px target is the issue's, for the shared sets; extra folders are compared only.
+    results = [bench_set(folder, console, args.alpha, absolute) for folder, absolute in folders]
     if args.json:
         args.json.write_text(json.dumps(results, indent=2, default=str))
     ok = all(all(r["verdict"].values()) for r in results)

@@ -118,3 +118,28 @@ def test_refinement_spec_errors() -> None:
     for bad in ("magic:1", "subpix", "subpix:-1", "saddle:a"):
         with pytest.raises(ValueError):
             parse_refinement(bad)
+
+
+def test_rank_models_falls_back_by_error() -> None:
+    from frogcli.geometry.calibration import rank_models
+
+    assert rank_models({"plumb_bob": 0.30, "rational": 0.20, "equidistant": 0.205}, 0.03) == [
+        "equidistant", "rational", "plumb_bob"]
+
+
+@pytest.mark.shared_data
+def test_wide_angle_rig_needs_no_flags(shared_data) -> None:
+    """calib-mynteye (strong wide-angle distortion, where a plain pinhole fails) comes out
+    right with the defaults: measured fisheye, rms 0.173 px, dy 0.070 px (OpenCV's best
+    recipe 0.251 / 0.107)."""
+    from frogcli.geometry.calibration import CalibrateConfig
+    from frogcli.pipelines.calibrate import calibrate_folder
+
+    run = calibrate_folder(shared_data / "stereo" / "calib-mynteye", (9, 6), 0.025,
+                           CalibrateConfig())
+    rig = run.result.rig
+    assert rig.model == "fisheye"
+    assert rig.rms_stereo < 0.20 and rig.rectified_dy_rms < 0.10
+    assert len(rig.views_used) >= 30
+    assert rig.P1[0, 0] / rig.K1[0, 0] == pytest.approx(0.9, abs=0.1)
+    assert rig.roi1[2] > 1200 and rig.roi1[3] > 680

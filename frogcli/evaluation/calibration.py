@@ -17,7 +17,7 @@ import numpy as np
 
 from frogcli.errors import DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
-from frogcli.geometry.calibration import board_object_points, project
+from frogcli.geometry.calibration import board_object_points, board_pose, project
 from frogcli.geometry.corners import detect_pairs, refine_corners
 from frogcli.geometry.rig import StereoRig, rectify_points
 from frogcli.io.atomic import atomic_dir
@@ -34,17 +34,6 @@ def _recognise(path: Path) -> bool:
         return bool(find_stereo_pairs(path).pairs)
     except DataError:
         return False
-
-
-def _pose(rig: StereoRig, obj: np.ndarray, pts: np.ndarray, K: np.ndarray, D: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray]:
-    if rig.model == "fisheye":
-        norm = cv2.fisheye.undistortPoints(pts.reshape(-1, 1, 2), K, D).reshape(-1, 2)
-        _, rvec, tvec = cv2.solvePnP(obj, norm, np.eye(3), None)
-    else:
-        _, rvec, tvec = cv2.solvePnP(obj, pts, K, D)
-        rvec, tvec = cv2.solvePnPRefineLM(obj, pts, K, D, rvec, tvec)
-    return rvec.reshape(3), tvec.reshape(3)
 
 
 def evaluate_rig(rig: StereoRig, stereo_dir: Path, workers: int = 2) -> dict:
@@ -81,8 +70,11 @@ def evaluate_rig(rig: StereoRig, stereo_dir: Path, workers: int = 2) -> dict:
             raise DataError(f"rig {exc}: re-create the rig with frog calibrate") from None
         dy = (rectify_points(rig.model, c.left, rig.K1, rig.D1, rig.R1, rig.P1)[:, 1]
               - rectify_points(rig.model, c.right, rig.K2, rig.D2, rig.R2, rig.P2)[:, 1])
-        rv_l, tv_l = _pose(rig, obj, c.left, rig.K1, rig.D1)
-        rv_r, tv_r = _pose(rig, obj, c.right, rig.K2, rig.D2)
+        pose_l = board_pose(distortion, obj, c.left, rig.K1, rig.D1)
+        pose_r = board_pose(distortion, obj, c.right, rig.K2, rig.D2)
+        if pose_l is None or pose_r is None:
+            continue
+        (rv_l, tv_l), (rv_r, tv_r) = pose_l, pose_r
         err_l = np.linalg.norm(project(distortion, obj, rv_l, tv_l, rig.K1, rig.D1) - c.left,
                                axis=1)
         err_r = np.linalg.norm(project(distortion, obj, rv_r, tv_r, rig.K2, rig.D2) - c.right,

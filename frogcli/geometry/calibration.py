@@ -312,6 +312,22 @@ def _fit_fisheye_stereo(obj: np.ndarray, left: Sequence[np.ndarray],
     raise last
 
 
+def board_pose(distortion: str, obj: np.ndarray, points: np.ndarray, K: np.ndarray,
+               D: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Board pose ``(rvec (3,), tvec (3,))`` from one view with the intrinsics fixed.
+
+    Returns ``None`` when PnP fails.
+    """
+    if distortion == "equidistant":
+        ok, rvec, tvec = cv2.fisheye.solvePnP(obj.reshape(-1, 1, 3), points.reshape(-1, 1, 2),
+                                              K, D)
+    else:
+        ok, rvec, tvec = cv2.solvePnP(obj, points, K, D, flags=cv2.SOLVEPNP_ITERATIVE)
+        if ok:
+            rvec, tvec = cv2.solvePnPRefineLM(obj, points, K, D, rvec, tvec)
+    return (rvec.reshape(3), tvec.reshape(3)) if ok else None
+
+
 def held_out_error(distortion: str, obj: np.ndarray, train: Sequence[np.ndarray],
                    test: Sequence[np.ndarray], size: tuple[int, int]) -> np.ndarray:
     """Squared reprojection errors of ``test`` views with intrinsics fitted on ``train``.
@@ -322,17 +338,11 @@ def held_out_error(distortion: str, obj: np.ndarray, train: Sequence[np.ndarray]
     K, D, _ = calibrate_mono(distortion, obj, train, size)
     errors = []
     for pts in test:
-        if distortion == "equidistant":
-            ok, rvec, tvec = cv2.fisheye.solvePnP(obj.reshape(-1, 1, 3),
-                                                  pts.reshape(-1, 1, 2), K, D)
-        else:
-            ok, rvec, tvec = cv2.solvePnP(obj, pts, K, D, flags=cv2.SOLVEPNP_ITERATIVE)
-            if ok:
-                rvec, tvec = cv2.solvePnPRefineLM(obj, pts, K, D, rvec, tvec)
-        if not ok:
-            errors.append(np.full(len(obj), 1e6))
+        pose = board_pose(distortion, obj, pts, K, D)
+        if pose is None:
+            errors.append(np.full(len(obj), 1e12))
             continue
-        squared = np.sum((project(distortion, obj, rvec, tvec, K, D) - pts) ** 2, axis=1)
+        squared = np.sum((project(distortion, obj, *pose, K, D) - pts) ** 2, axis=1)
         errors.append(np.where(np.isfinite(squared), squared, 1e12))
     return np.concatenate(errors)
 

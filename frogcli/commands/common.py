@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import typer
 
@@ -28,7 +27,3 @@ def parse_board(text: str) -> tuple[int, int]:
         why = "a square board is ambiguous" if cols == rows else "at least 2x2 inner corners"
         raise ConfigError(f"--board {text!r}: {why}; give the inner corners, e.g. 9x6")
     return cols, rows
-
-
-def optional_path(value: Path | None) -> Path | None:
-    return None if value is None else Path(value)

@@ -591,10 +591,11 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
                      ) -> CalibrationResult:
     """Calibrate a stereo rig from detected corners.
 
-    Steps: refine the corners with each ``cornerSubPix`` window of the config; score every
-    (window, lens model) by cross-validation; fit the chosen model jointly, dropping views
-    far above the rest; re-locate corners fronto-parallel and refit when that lowers the
-    error; rectify.
+    Steps: refine the corners with each refinement of the config and keep the set the lens
+    models fit best; choose the lens model by cross-validation over views; fit it jointly,
+    dropping views far above the rest; re-locate corners fronto-parallel and refit when that
+    lowers the error; rectify. A model whose fit or rectification fails yields to the next
+    in the ranking (recorded in ``skipped_models``).
 
     Parameters
     ----------
@@ -629,9 +630,9 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
         if progress is not None:
             progress(stage, done, total)
 
-    # 1. Which corners: the detector's, or cornerSubPix with some window and pre-blur. All
-    #    are compared under the same lens models, so the lowest reprojection error means the
-    #    corners closest to where a lens could have put them.
+    # 1. Which corners: the detector's, cornerSubPix or the saddle fit with some window and
+    #    blur. All are compared under the same lens models (same degrees of freedom), so the
+    #    lowest reprojection error means the corners closest to where a lens put them.
     refinements = list(config.corners.refinements)
     by_refinement = {r: _refined(usable, board, r) for r in refinements}
     jobs = [(r, m) for r in refinements for m in candidates]

@@ -45,12 +45,6 @@ def atomic_path(path: Path, force: bool = False) -> Iterator[Path]:
             tmp.unlink()
 
 
-def write_text_atomic(path: Path, text: str, force: bool = False) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    with atomic_path(path, force) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-
-
 @contextmanager
 def atomic_dir(path: Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it replaces ``path``.

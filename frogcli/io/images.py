@@ -56,8 +56,3 @@ def write_image(path: Path, image: np.ndarray) -> None:
     ok = cv2.imwrite(str(path), image)
     if not ok:
         raise DataError(f"could not write image {path}: check the folder and the extension")
-
-
-def list_images(folder: Path) -> list[Path]:
-    """Image files directly inside ``folder``, sorted by name."""
-    return sorted(p for p in Path(folder).iterdir() if p.is_file() and is_image_path(p))

@@ -7,6 +7,7 @@ The YAML keys are the ones OpenCV users expect (``K1``, ``D1``, ``R``, ``T``, ``
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -95,7 +96,7 @@ def read_rig(path: Path) -> StereoRig:
         opened = False
     if not opened:
         raise DataError(f"rig file {path} is not an OpenCV YAML/XML file: {_FIX}")
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}
     for key in fs.root().keys():
         node = fs.getNode(key)
         if node.isSeq():
@@ -112,8 +113,8 @@ def read_rig(path: Path) -> StereoRig:
     return _from_values(path, values)
 
 
-def _from_values(path: Path, values: dict[str, object]) -> StereoRig:
-    def need(key: str) -> object:
+def _from_values(path: Path, values: dict[str, Any]) -> StereoRig:
+    def need(key: str) -> Any:
         if key not in values or values[key] is None:
             raise DataError(f"rig file {path} lacks key '{key}': {_FIX}")
         return values[key]
@@ -154,16 +155,16 @@ def _from_values(path: Path, values: dict[str, object]) -> StereoRig:
     per_view = values.get("per_view_rms")
     return StereoRig(
         model=model, distortion=distortion,
-        image_size=(int(need("image_width")), int(need("image_height"))),  # type: ignore[call-overload]
+        image_size=(int(need("image_width")), int(need("image_height"))),
         D1=d1, D2=d2, **mats,
         roi1=roi("valid_roi1"), roi2=roi("valid_roi2"),
-        alpha=float(values.get("alpha", 0.0)),  # type: ignore[arg-type]
-        rms_stereo=float(values.get("rms_stereo", float("nan"))),  # type: ignore[arg-type]
-        rectified_dy_rms=float(values.get("rectified_dy_rms", float("nan"))),  # type: ignore[arg-type]
+        alpha=float(values.get("alpha", 0.0)),
+        rms_stereo=float(values.get("rms_stereo", float("nan"))),
+        rectified_dy_rms=float(values.get("rectified_dy_rms", float("nan"))),
         per_view_rms=np.zeros(0) if per_view is None else np.asarray(per_view, float).ravel(),
         views_used=names("views_used"), views_rejected=names("views_rejected"),
         board=(int(cols or 0), int(rows or 0)),
-        square_size=float(values.get("square_size", 1.0)),  # type: ignore[arg-type]
+        square_size=float(values.get("square_size", 1.0)),
         corner_refinement=str(values.get("corner_refinement", "subpix:0.25")),
     )
 

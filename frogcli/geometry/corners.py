@@ -80,10 +80,7 @@ def detect_board(gray: np.ndarray, board: tuple[int, int], use_sb: bool = True,
     if not found:
         return None, ""
     # The refinement window must stay inside one square: scale it with the corner spacing.
-    pts = corners.reshape(-1, 2)
-    spacing = float(np.median(np.linalg.norm(np.diff(pts.reshape(board[1], board[0], 2),
-                                                      axis=1), axis=2)))
-    half = int(np.clip(spacing * 0.4, 3, 11))
+    half = int(np.clip(square_size_px(corners.reshape(-1, 2), board) * 0.4, 3, 11))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
     refined = cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), criteria)
     return refined.reshape(-1, 2).astype(np.float64), "classic"

@@ -48,12 +48,13 @@ def calibrate_folder(stereo_dir: Path, board: tuple[int, int], square: float,
                 "check --board (inner corners per row x per column, e.g. 9x6)")
         raise DataError(f"no {board[0]}x{board[1]} chessboard found in any of the "
                         f"{len(pairs.pairs)} pairs in {stereo_dir}: {hint}")
-    found = [c for c in corners if c.ok]
-    votes = [larger_board(c.left_image, board) for c in found[:3]]
-    bigger = [v for v in votes if v is not None]
+    # The sector detector also finds a smaller grid inside a larger board; look at a few views.
+    sample = [c for c in corners if c.ok][:3]
+    votes = [(c.name, larger_board(c.left_image, board)) for c in sample]
+    bigger = [(name, b) for name, b in votes if b is not None]
     if len(bigger) >= max(1, (len(votes) + 1) // 2):
-        raise DataError(f"{found[0].name} shows a {bigger[0][0]}x{bigger[0][1]} board, larger "
-                        f"than --board {board[0]}x{board[1]}: pass --board "
-                        f"{bigger[0][0]}x{bigger[0][1]} (inner corners)")
+        name, (cols, rows) = bigger[0]
+        raise DataError(f"{name} shows a {cols}x{rows} board, larger than --board "
+                        f"{board[0]}x{board[1]}: pass --board {cols}x{rows} (inner corners)")
     result = calibrate_stereo(corners, board, square, config, progress)
     return CalibrationRun(result, pairs)

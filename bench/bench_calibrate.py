@@ -38,7 +38,13 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from frogcli.geometry.calibration import StereoFit, board_object_points, stereo_residuals
+from frogcli.geometry.calibration import (
+    StereoFit,
+    board_object_points,
+    is_degenerate_projection,
+    stereo_residuals,
+)
+from frogcli.geometry.corners import match_corner_order
 from frogcli.geometry.rig import rectify_points
 from frogcli.io.stereo import find_stereo_pairs
 
@@ -86,9 +92,7 @@ def detect(folder: Path, method: str) -> tuple[list[np.ndarray], list[np.ndarray
         if cl is None or cr is None:
             continue
         # The same 180-degree order check as frog (a 9x6 grid maps onto itself).
-        dl, dr = cl - cl.mean(0), cr - cr.mean(0)
-        if np.sum((dl - dr) ** 2) > np.sum((dl - dr[::-1]) ** 2):
-            cr = cr[::-1].copy()
+        cr, _ = match_corner_order(cl, cr)
         left.append(cl)
         right.append(cr)
     return left, right, size
@@ -168,7 +172,7 @@ def evaluate(distortion, out, obj, left, right, size, alpha):
     inside = np.mean((yl[:, 0] >= 0) & (yl[:, 0] < size[0]) & (yl[:, 1] >= 0)
                      & (yl[:, 1] < size[1]))
     why = []
-    if not 0.2 <= ratio <= 5 or not np.isfinite(P1).all():
+    if is_degenerate_projection(P1, K1):
         why.append(f"rectified focal {P1[0, 0]:.3g} px vs camera {K1[0, 0]:.0f} px")
     if np.std(yl[:, 1]) < 0.25 * np.std(raw_y):
         why.append("rows squashed together")

@@ -639,12 +639,7 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
     fitted: dict[tuple[str, str], float] = {}
 
     def mono_score(job: tuple[str, str]) -> float:
-        left, right = by_refinement[job[0]]
-        try:
-            return float(np.hypot(calibrate_mono(job[1], obj, left, size)[2],
-                                  calibrate_mono(job[1], obj, right, size)[2]))
-        except cv2.error:
-            return float("inf")
+        return _mono_rms_pair(job[1], obj, *by_refinement[job[0]], size)
 
     stage = "refining corners"
     with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
@@ -725,12 +720,8 @@ def _fit_model(chosen: str, usable: Sequence[PairCorners], obj: np.ndarray,
         def frontal_variant(variant: str) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
             new_left, new_right = _frontal_views(usable, kept, fit, chosen, obj, board, square,
                                                  left, right, config.corners, variant)
-            try:
-                score = float(np.hypot(
-                    calibrate_mono(chosen, obj, [new_left[i] for i in kept], size)[2],
-                    calibrate_mono(chosen, obj, [new_right[i] for i in kept], size)[2]))
-            except cv2.error:
-                score = float("inf")
+            score = _mono_rms_pair(chosen, obj, [new_left[i] for i in kept],
+                                   [new_right[i] for i in kept], size)
             return score, new_left, new_right
 
         with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
@@ -743,6 +734,17 @@ def _fit_model(chosen: str, usable: Sequence[PairCorners], obj: np.ndarray,
             fit, left, right, frontal = refit, new_left, new_right, best
     rectification = rectify(fit, size, config.rectify.alpha)
     return fit, keep, rejected, left, right, frontal, rectification
+
+
+def _mono_rms_pair(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
+                   right: Sequence[np.ndarray], size: tuple[int, int]) -> float:
+    """Combined mono reprojection error of both cameras (``inf`` when a fit fails): how well
+    one lens model explains a set of corners, to compare corner sets under equal freedom."""
+    try:
+        return float(np.hypot(calibrate_mono(distortion, obj, left, size)[2],
+                              calibrate_mono(distortion, obj, right, size)[2]))
+    except cv2.error:
+        return float("inf")
 
 
 def _refined(usable: Sequence[PairCorners], board: tuple[int, int], spec: str

@@ -36,6 +36,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from frogcli.geometry.calibration import board_object_points
+
 __all__ = [
     "StereoRigTruth",
     "board_points",
@@ -190,12 +192,7 @@ def board_points(board: tuple[int, int], square: float) -> np.ndarray:
     and square boards (``cols == rows``) also by 90 degrees, so detectors may
     report any of those orders for them.
     """
-    cols, rows = _check_board(board)
-    jj, ii = np.mgrid[0:rows, 0:cols]
-    pts = np.zeros((rows * cols, 3))
-    pts[:, 0] = ii.ravel() * float(square)
-    pts[:, 1] = jj.ravel() * float(square)
-    return pts
+    return board_object_points(_check_board(board), float(square))
 
 
 # ----------------------------------------------------------------------------

@@ -9,7 +9,7 @@ import typer
 from frogcli import console
 from frogcli.commands.common import ForceOption, JsonOption, QuietOption
 from frogcli.errors import ConfigError
-from frogcli.evaluation.datasets import EvalOptions, evaluate_dataset, kinds
+from frogcli.evaluation.datasets import EvalOptions, evaluate_datasets, kinds
 
 
 def register(app: typer.Typer) -> None:
@@ -27,6 +27,30 @@ def register(app: typer.Typer) -> None:
                                            "(CSV, plots)."),
         list_kinds: bool = typer.Option(False, "--list-kinds", help="List the dataset kinds "
                                         "and exit."),
+        negatives: Path | None = typer.Option(None, "--negatives", help="Person-free images "
+                                              "to sample negative windows from (person "
+                                              "windows)."),
+        experts: str | None = typer.Option(None, "--experts", help="Orientation experts "
+                                           "artefact, or 'default' (person windows, "
+                                           "orientation labels)."),
+        model: str | None = typer.Option(None, "--model", help="Model artefact, or 'default' "
+                                         "(face sets: DRMF)."),
+        methods: list[str] = typer.Option([], "--method", help="Method(s) to compare, "
+                                          "repeatable or comma-separated (disparity: "
+                                          "sgbm is always added; faces: see --fitter)."),
+        max_disparity: int | None = typer.Option(None, "--max-disparity", help="Disparity "
+                                                 "range (default: calib.txt ndisp, else "
+                                                 "from the ground truth)."),
+        fitters: list[str] = typer.Option([], "--fitter", help="Face fitters side by side, "
+                                          "e.g. drmf,rlms,mean-shape."),
+        init: str | None = typer.Option(None, "--init", help="Face initialisation: gt-box "
+                                        "or detector."),
+        norm: str | None = typer.Option(None, "--norm", help="Face error normalisation: "
+                                        "inter-ocular, inter-pupil or diagonal."),
+        points: int | None = typer.Option(None, "--points", help="Landmarks scored: 68, 66 "
+                                          "or 49."),
+        seed: int = typer.Option(0, "--seed", help="Seed of any sampling (e.g. negative "
+                                 "windows)."),
         force: bool = ForceOption,
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
@@ -42,13 +66,14 @@ def register(app: typer.Typer) -> None:
             return
         if not datasets:
             raise ConfigError("frog eval needs --dataset PATH (see frog eval --help)")
-        reports = []
-        for i, path in enumerate(datasets):
-            out = output
-            if output is not None and len(datasets) > 1:
-                out = output / f"{i:02d}-{Path(path).name}"
-            reports.append(evaluate_dataset(path, EvalOptions(rig=rig, output=out,
-                                                              force=force), kind))
+        extra = {
+            "negatives": negatives, "experts": experts, "model": model,
+            "methods": _split(methods), "max_disparity": max_disparity,
+            "fitters": _split(fitters), "init": init, "norm": norm, "points": points,
+            "seed": seed,
+        }
+        options = EvalOptions(rig=rig, output=output, force=force, extra=extra)
+        reports = evaluate_datasets(datasets, options, kind)
         if json_out:
             summaries = [r.summary for r in reports]
             console.print_json(summaries[0] if len(summaries) == 1 else summaries)
@@ -57,3 +82,8 @@ def register(app: typer.Typer) -> None:
             rows = [("kind", report.kind), *report.rows]
             rows += [("wrote", str(f)) for f in report.files]
             console.out.print(console.key_value_table("frog eval", rows))
+
+
+def _split(values: list[str]) -> list[str]:
+    """``["a,b", "c"]`` -> ``["a", "b", "c"]``: options that are repeatable or comma lists."""
+    return [v.strip() for value in values for v in value.split(",") if v.strip()]

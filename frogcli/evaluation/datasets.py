@@ -9,7 +9,7 @@ themselves with :func:`register_kind`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -74,12 +74,17 @@ class DatasetKind:
         ``recognise(path) -> bool`` from the folder's content, cheaply.
     evaluate : callable
         ``evaluate(path, options) -> EvalReport``.
+    evaluate_many : callable, optional
+        ``evaluate_many(paths, options) -> EvalReport`` for kinds whose folders are pooled
+        into one report when several ``--dataset`` are given (e.g. face sets: one CED over
+        all faces); without it each folder gets its own report.
     """
 
     name: str
     description: str
     recognise: Callable[[Path], bool]
     evaluate: Callable[[Path, EvalOptions], EvalReport]
+    evaluate_many: Callable[[list[Path], EvalOptions], EvalReport] | None = None
 
 
 _KINDS: dict[str, DatasetKind] = {}
@@ -133,6 +138,26 @@ def recognise_kind(path: Path, kind: str | None = None) -> DatasetKind:
 def evaluate_dataset(path: Path, options: EvalOptions, kind: str | None = None) -> EvalReport:
     """Recognise the kind of ``path`` and evaluate it."""
     return recognise_kind(path, kind).evaluate(Path(path), options)
+
+
+def evaluate_datasets(paths: list[Path], options: EvalOptions,
+                      kind: str | None = None) -> list[EvalReport]:
+    """Evaluate several dataset folders.
+
+    Folders of one kind that pools (``evaluate_many``) give one report together; otherwise
+    each folder gets its own, written under ``options.output / NN-NAME`` when there are
+    several.
+    """
+    found = [recognise_kind(Path(p), kind) for p in paths]
+    if len(paths) > 1 and len({k.name for k in found}) == 1 and found[0].evaluate_many:
+        return [found[0].evaluate_many([Path(p) for p in paths], options)]
+    reports = []
+    for i, (path, k) in enumerate(zip(paths, found, strict=True)):
+        opts = options
+        if options.output is not None and len(paths) > 1:
+            opts = replace(options, output=options.output / f"{i:02d}-{Path(path).name}")
+        reports.append(k.evaluate(Path(path), opts))
+    return reports
 
 
 def _load_builtin_kinds() -> None:

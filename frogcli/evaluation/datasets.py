@@ -45,8 +45,9 @@ class EvalReport:
     Attributes
     ----------
     kind, dataset : str
-    summary : dict
-        JSON-ready numbers (printed by ``--json``).
+    summary : dict or list
+        JSON-ready numbers (printed by ``--json``); a kind whose folder holds several
+        datasets (e.g. a folder of stereo scenes) may give a list of dicts.
     rows : list of (str, str)
         Lines of the human-readable table.
     files : list of Path
@@ -55,7 +56,7 @@ class EvalReport:
 
     kind: str
     dataset: str
-    summary: dict[str, Any]
+    summary: dict[str, Any] | list[Any]
     rows: list[tuple[str, str]]
     files: list[Path] = field(default_factory=list)
 
@@ -162,4 +163,4 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
 
 def _load_builtin_kinds() -> None:
     # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
-    from frogcli.evaluation import calibration  # noqa: F401
+    from frogcli.evaluation import calibration, stereo  # noqa: F401

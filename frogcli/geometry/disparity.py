@@ -6,12 +6,13 @@ Two methods, chosen by name (:data:`METHODS`):
     OpenCV's semi-global block matching (3-way mode) with the usual tuned parameters; it
     leaves the left ``max_disparity`` columns and every uncertain pixel invalid.
 ``frog`` (the default)
-    The same matcher on grey levels, run on images padded on the left so that the left border is matched
-    too, with OpenCV's left-right consistency check, uniqueness and speckle filtering; then
-    every rejected pixel is filled from its nearest valid neighbours along the row with the
-    smaller (farther, background) disparity, because rejected pixels are mostly occlusions,
-    which belong to the background (Hirschmüller 2008); a 5x5 median removes the streaks the
-    fill leaves. Optionally it runs at a reduced resolution for speed (``downscale``).
+    The same matcher on grey levels, run on images padded on the left so that the left
+    border is matched too, with OpenCV's left-right consistency check, uniqueness and
+    speckle filtering; then every rejected pixel is filled from its nearest valid neighbours
+    along the row with the smaller (farther, background) disparity, because rejected pixels
+    are mostly occlusions, which belong to the background (Hirschmüller 2008); a 5x5 median
+    removes the streaks the fill leaves. Optionally it runs at a reduced resolution for
+    speed (``downscale``).
 
 Disparities are float32 pixels of the left image (``x_right = x_left - d``), ``inf`` where
 invalid.
@@ -119,7 +120,7 @@ _MODES = {"sgbm_3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "sgbm": cv2.STEREO_SGBM_M
 
 def round_disparity_range(max_disparity: float) -> int:
     """``max_disparity`` rounded up to a positive multiple of 16 (what SGBM accepts)."""
-    return max(16, int(math.ceil(float(max_disparity) / 16.0)) * 16)
+    return max(16, math.ceil(float(max_disparity) / 16.0) * 16)
 
 
 def _as_matchable(image: np.ndarray) -> np.ndarray:

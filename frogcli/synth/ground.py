@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from frogcli.geometry.ground import GroundCamera, GroundPlane, plane_from_normal
+from frogcli.geometry.rig import StereoRig
 
 
 @dataclass(frozen=True)
@@ -157,3 +158,19 @@ def render_pair(scene: FloorScene, camera: GroundCamera, seed: int = 0
     with np.errstate(divide="ignore"):
         disparity = (camera.focal_px * camera.baseline_m / depth_l).astype(np.float32)
     return left, right, disparity
+
+
+def synthetic_rig(camera: GroundCamera) -> StereoRig:
+    """An ideal rectified rig (no distortion, identity rectification) of ``camera``."""
+    f, cx, cy, b = camera.focal_px, camera.cx, camera.cy, camera.baseline_m
+    k = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
+    eye = np.eye(3)
+    p1 = np.hstack([k, np.zeros((3, 1))])
+    p2 = np.hstack([k, np.array([[-f * b], [0.0], [0.0]])])
+    q = np.array([[1.0, 0, 0, -cx], [0, 1, 0, -cy], [0, 0, 0, f], [0, 0, 1 / b, 0]])
+    t = np.array([-b, 0.0, 0.0])
+    skew = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    kinv = np.linalg.inv(k)
+    return StereoRig("pinhole", "plumb_bob", (camera.width, camera.height), k, np.zeros(5), k,
+                     np.zeros(5), eye, t, skew, kinv.T @ skew @ kinv, eye, eye, p1, p2, q,
+                     board=(9, 6), square_size=1.0)

@@ -1,0 +1,141 @@
+"""Disparity: PFM files, the fill against its reference, both methods on synthetic pairs with
+exact disparity, the config file, and the Aloe target on the shared data."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from frogcli.config import config_to_dict, default_config_path
+from frogcli.errors import ConfigError, DataError
+from frogcli.geometry.disparity import (
+    DisparityConfig,
+    compute_disparity,
+    fill_background,
+    fill_background_reference,
+    round_disparity_range,
+)
+from frogcli.geometry.ground import GroundCamera
+from frogcli.io.pfm import read_pfm, write_pfm
+from frogcli.synth.ground import FloorScene, render_pair
+
+CAMERA = GroundCamera(300.0, 160.0, 120.0, 0.1, 320, 240)
+
+
+@pytest.fixture(scope="module")
+def synthetic_pair() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return render_pair(FloorScene(), CAMERA, seed=3)
+
+
+def bad(estimate: np.ndarray, truth: np.ndarray, threshold: float) -> float:
+    known = np.isfinite(truth)
+    err = np.where(np.isfinite(estimate), np.abs(estimate - np.where(known, truth, 0)), np.inf)
+    return float(np.mean(err[known] > threshold))
+
+
+@pytest.mark.parametrize("shape", [(7, 5), (4, 6, 3)])
+def test_pfm_round_trip(tmp_path: Path, shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(0)
+    image = rng.normal(size=shape).astype(np.float32)
+    image[0, 0] = np.inf
+    write_pfm(tmp_path / "a.pfm", image)
+    back = read_pfm(tmp_path / "a.pfm")
+    assert back.dtype == np.float32 and back.shape == shape
+    np.testing.assert_array_equal(back, image)
+
+
+def test_pfm_is_bottom_row_first_little_endian(tmp_path: Path) -> None:
+    image = np.arange(6, dtype=np.float32).reshape(2, 3)
+    write_pfm(tmp_path / "a.pfm", image)
+    data = (tmp_path / "a.pfm").read_bytes()
+    assert data.startswith(b"Pf\n3 2\n-1\n")
+    first = struct.unpack("<f", data[len(b"Pf\n3 2\n-1\n"):][:4])[0]
+    assert first == 3.0  # the bottom row (3, 4, 5) comes first
+
+
+def test_pfm_big_endian_and_bad_files(tmp_path: Path) -> None:
+    image = np.array([[1.5, 2.5], [3.5, np.inf]], np.float32)
+    (tmp_path / "b.pfm").write_bytes(b"Pf\n2 2\n1.0\n" + image[::-1].astype(">f4").tobytes())
+    np.testing.assert_array_equal(read_pfm(tmp_path / "b.pfm"), image)
+    (tmp_path / "c.pfm").write_bytes(b"P6\n2 2\n255\n" + bytes(12))
+    with pytest.raises(DataError, match="not a PFM"):
+        read_pfm(tmp_path / "c.pfm")
+    (tmp_path / "d.pfm").write_bytes(b"Pf\n4 4\n-1\n" + bytes(8))
+    with pytest.raises(DataError, match="truncated"):
+        read_pfm(tmp_path / "d.pfm")
+    with pytest.raises(DataError, match="does not exist"):
+        read_pfm(tmp_path / "none.pfm")
+
+
+def test_fill_matches_reference() -> None:
+    rng = np.random.default_rng(1)
+    disp = rng.uniform(1, 50, (12, 40)).astype(np.float32)
+    disp[rng.random(disp.shape) < 0.4] = np.inf
+    disp[3] = np.inf
+    disp[5, :10] = np.nan
+    fast = fill_background(disp)
+    np.testing.assert_array_equal(fast, fill_background_reference(disp))
+    assert np.isinf(fast[3]).all()
+    assert np.isfinite(fast[5]).all()
+
+
+def test_fill_takes_background_side() -> None:
+    row = np.array([[10, 10, np.inf, np.inf, 30, 30]], np.float32)
+    np.testing.assert_array_equal(fill_background(row), [[10, 10, 10, 10, 30, 30]])
+    edge = np.array([[np.inf, np.inf, 20, 5]], np.float32)
+    np.testing.assert_array_equal(fill_background(edge), [[20, 20, 20, 5]])
+
+
+def test_methods_on_synthetic_pair(synthetic_pair) -> None:
+    left, right, truth = synthetic_pair
+    config = DisparityConfig(max_disparity=48)
+    ours = compute_disparity(left, right, config)
+    peer = compute_disparity(left, right, DisparityConfig(method="sgbm", max_disparity=48))
+    assert ours.shape == truth.shape and ours.dtype == np.float32
+    assert bad(ours, truth, 2) < 0.03
+    assert np.isfinite(ours).all()
+    assert bad(ours, truth, 2) < bad(peer, truth, 2)
+    assert np.isinf(peer[:, :40]).all()  # OpenCV leaves the left border empty
+    half = compute_disparity(left, right, DisparityConfig(max_disparity=48, frog=type(
+        config.frog)(downscale=2)))
+    assert half.shape == truth.shape
+    assert bad(half, truth, 2) < 0.12
+
+
+def test_colour_input_and_bad_input(synthetic_pair) -> None:
+    left, right, truth = synthetic_pair
+    bgr = np.repeat(left[..., None], 3, axis=2), np.repeat(right[..., None], 3, axis=2)
+    grey = compute_disparity(left, right, DisparityConfig(max_disparity=48))
+    np.testing.assert_array_equal(compute_disparity(*bgr, DisparityConfig(max_disparity=48)),
+                                  grey)
+    with pytest.raises(DataError, match="left image is 320x240 but right is 160x240"):
+        compute_disparity(left, right[:, :160])
+    with pytest.raises(ConfigError, match="unknown"):
+        compute_disparity(left, right, DisparityConfig(method="elas"))
+
+
+def test_round_disparity_range() -> None:
+    assert [round_disparity_range(x) for x in (1, 16, 17, 211, 224.5)] == [16, 16, 32, 224, 240]
+
+
+def test_shipped_yaml_equals_dataclass_defaults() -> None:
+    shipped = yaml.safe_load(default_config_path("disparity").read_text())
+    assert shipped == config_to_dict(DisparityConfig())
+
+
+@pytest.mark.shared_data
+def test_aloe_target(shared_data: Path) -> None:
+    from frogcli.evaluation.stereo import evaluate_scene, find_scene
+
+    scene = find_scene(shared_data / "stereo" / "aloe")
+    assert scene is not None and scene.name == "aloe"
+    summary, estimates, gt = evaluate_scene(scene, ["frog", "sgbm"], DisparityConfig())
+    rows = {r["method"]: r for r in summary["methods"]}
+    assert summary["max_disparity"] == 224
+    assert rows["frog"]["bad2"] <= 0.08
+    assert rows["sgbm"]["bad2"] > 0.25  # the issue measured 29.7 %
+    assert rows["frog"]["invalid"] == 0.0

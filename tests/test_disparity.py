@@ -107,7 +107,7 @@ def test_methods_on_synthetic_pair(synthetic_pair) -> None:
 
 
 def test_colour_input_and_bad_input(synthetic_pair) -> None:
-    left, right, truth = synthetic_pair
+    left, right, _truth = synthetic_pair
     bgr = np.repeat(left[..., None], 3, axis=2), np.repeat(right[..., None], 3, axis=2)
     grey = compute_disparity(left, right, DisparityConfig(max_disparity=48))
     np.testing.assert_array_equal(compute_disparity(*bgr, DisparityConfig(max_disparity=48)),
@@ -133,7 +133,7 @@ def test_aloe_target(shared_data: Path) -> None:
 
     scene = find_scene(shared_data / "stereo" / "aloe")
     assert scene is not None and scene.name == "aloe"
-    summary, estimates, gt = evaluate_scene(scene, ["frog", "sgbm"], DisparityConfig())
+    summary, _estimates, _gt = evaluate_scene(scene, ["frog", "sgbm"], DisparityConfig())
     rows = {r["method"]: r for r in summary["methods"]}
     assert summary["max_disparity"] == 224
     assert rows["frog"]["bad2"] <= 0.08

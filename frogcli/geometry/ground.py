@@ -459,9 +459,11 @@ def ground_from_markers(image_points: np.ndarray, floor_points: np.ndarray,
         raise DataError(f"need at least 4 markers with floor positions, got "
                         f"{image_points.shape[0]}")
     obj = np.hstack([floor_points, np.zeros((floor_points.shape[0], 1))])
+    # The iterative solver starts planar objects from the homography (IPPE can return NaN
+    # on exact data).
     ok, rvec, tvec = cv2.solvePnP(obj, image_points, camera.K, None,
-                                  flags=cv2.SOLVEPNP_IPPE)
-    if not ok:
+                                  flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok or not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
         raise DataError("the floor markers give no camera pose: check their image and floor "
                         "positions")
     rvec, tvec = cv2.solvePnPRefineLM(obj, image_points, camera.K, None, rvec, tvec)

@@ -18,6 +18,7 @@ from frogcli.geometry.disparity import (
     fill_background,
     fill_background_reference,
     round_disparity_range,
+    smooth_filled,
 )
 from frogcli.geometry.ground import GroundCamera
 from frogcli.io.pfm import read_pfm, write_pfm
@@ -104,6 +105,27 @@ def test_methods_on_synthetic_pair(synthetic_pair) -> None:
         config.frog)(downscale=2)))
     assert half.shape == truth.shape
     assert bad(half, truth, 2) < 0.12
+
+
+def test_noise_and_gain_between_views(synthetic_pair) -> None:
+    left, right, truth = synthetic_pair
+    rng = np.random.default_rng(2)
+    noisy_l = np.clip(left + rng.normal(0, 6, left.shape), 0, 255).astype(np.uint8)
+    noisy_r = np.clip(0.85 * right + rng.normal(0, 6, right.shape) + 10, 0, 255).astype(
+        np.uint8)
+    ours = compute_disparity(noisy_l, noisy_r, DisparityConfig(max_disparity=48))
+    peer = compute_disparity(noisy_l, noisy_r, DisparityConfig(method="sgbm", max_disparity=48))
+    assert bad(ours, truth, 2) < 0.06
+    assert bad(ours, truth, 2) < 0.5 * bad(peer, truth, 2)
+
+
+def test_smooth_filled_keeps_matched_pixels() -> None:
+    rng = np.random.default_rng(4)
+    disp = rng.uniform(5, 40, (30, 30)).astype(np.float32)
+    filled = rng.random(disp.shape) < 0.3
+    out = smooth_filled(disp, filled, 9, 64)
+    np.testing.assert_array_equal(out[~filled], disp[~filled])
+    assert np.all(np.abs(out[filled] - np.median(disp)) < 8)
 
 
 def test_colour_input_and_bad_input(synthetic_pair) -> None:

@@ -10,8 +10,9 @@ Two methods, chosen by name (:data:`METHODS`):
     border is matched too, with OpenCV's left-right consistency check, uniqueness and
     speckle filtering; then every rejected pixel is filled from its nearest valid neighbours
     along the row with the smaller (farther, background) disparity, because rejected pixels
-    are mostly occlusions, which belong to the background (Hirschmüller 2008); a 5x5 median
-    removes the streaks the fill leaves. Optionally it runs at a reduced resolution for
+    are mostly occlusions, which belong to the background (Hirschmüller 2008); a large median
+    over the filled pixels breaks up the streaks a row-wise fill leaves and a 5x5 median
+    over everything removes the rest. Optionally it runs at a reduced resolution for
     speed (``downscale``).
 
 Disparities are float32 pixels of the left image (``x_right = x_left - d``), ``inf`` where
@@ -76,6 +77,9 @@ class FrogConfig:
         Pad both images on the left by the disparity range so the left border is matched.
     fill : bool
         Fill rejected pixels (background side along the row).
+    fill_median : int
+        Side (px, at full resolution) of a median that smooths the filled pixels only, which
+        breaks up the streaks a row-wise fill leaves in large holes (0: none).
     median : int
         Median filter side after filling (0, 3 or 5).
     downscale : int
@@ -87,6 +91,7 @@ class FrogConfig:
     matcher: SgbmConfig = field(default_factory=lambda: SgbmConfig(block_size=3))
     pad_left: bool = True
     fill: bool = True
+    fill_median: int = 25
     median: int = 5
     downscale: int = 1
     gray: bool = True
@@ -210,6 +215,33 @@ def fill_background_reference(disparity: np.ndarray) -> np.ndarray:
     return out
 
 
+def smooth_filled(disparity: np.ndarray, filled: np.ndarray, size: int,
+                  max_disparity: int) -> np.ndarray:
+    """Replace the ``filled`` pixels by the median of a ``size`` square of the map.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+        A filled map (``inf`` only where nothing could be filled).
+    filled : (H, W) bool
+        Pixels that were filled (the others keep their matched values).
+    size : int
+        Odd window side (px).
+    max_disparity : int
+        Disparity range; the median runs on 8-bit levels of ``max_disparity / 255`` px
+        (OpenCV's large medians are 8-bit only), precise enough for filled pixels.
+
+    Returns
+    -------
+    (H, W) float32
+    """
+    step = max(float(max_disparity), 1.0) / 255.0
+    finite = np.isfinite(disparity)
+    levels = np.clip(np.rint(np.where(finite, disparity, 0) / step), 0, 255).astype(np.uint8)
+    smooth = cv2.medianBlur(levels, int(size)).astype(np.float32) * np.float32(step)
+    return np.where(filled & finite, smooth, disparity).astype(np.float32)
+
+
 def median_finite(disparity: np.ndarray, size: int) -> np.ndarray:
     """Median filter of side ``size`` (3 or 5; 0 or 1: none) that keeps ``inf`` pixels."""
     if size <= 1:
@@ -250,7 +282,11 @@ def _frog(left: np.ndarray, right: np.ndarray, config: DisparityConfig) -> np.nd
     else:
         disparity = sgbm_raw(left, right, n, cfg.matcher)
     if cfg.fill:
+        rejected = ~np.isfinite(disparity)
         disparity = fill_background(disparity)
+        size = int(cfg.fill_median) // scale
+        if size >= 3:
+            disparity = smooth_filled(disparity, rejected, size | 1, n)
     disparity = median_finite(disparity, cfg.median)
     if scale > 1:
         valid = cv2.resize(np.isfinite(disparity).astype(np.uint8), (w, h),

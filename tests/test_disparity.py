@@ -121,11 +121,15 @@ def test_noise_and_gain_between_views(synthetic_pair) -> None:
 
 def test_smooth_filled_keeps_matched_pixels() -> None:
     rng = np.random.default_rng(4)
-    disp = rng.uniform(5, 40, (30, 30)).astype(np.float32)
+    disp = np.where(np.arange(40)[None, :] < 20, 10.0, 30.0) * np.ones((40, 1))
     filled = rng.random(disp.shape) < 0.3
+    disp = np.where(filled, rng.uniform(0, 60, disp.shape), disp).astype(np.float32)
     out = smooth_filled(disp, filled, 9, 64)
     np.testing.assert_array_equal(out[~filled], disp[~filled])
-    assert np.all(np.abs(out[filled] - np.median(disp)) < 8)
+    inner = filled.copy()
+    inner[:, 15:25] = False  # near the step the median may take either side
+    expected = np.where(np.arange(40)[None, :] < 20, 10.0, 30.0) * np.ones((40, 1))
+    assert np.abs(out[inner] - expected[inner]).max() <= 64 / 255
 
 
 def test_colour_input_and_bad_input(synthetic_pair) -> None:

@@ -5,8 +5,8 @@
    thread, runs interleaved and repeated; the time is the median, reported as a ratio to
    SGBM's in the same run (target: bad2 <= 8 % at <= 2x SGBM).
 2. The real-time case, 1400x1024 at 128 disparities (a synthetic floor scene, exact
-   disparity): ms per pair on one core for ``frog`` at full and half resolution and SGBM
-   (goal: <= 150 ms).
+   disparity): ms per pair on one core for ``frog``, ``frog-fast`` (half resolution) and
+   SGBM (goal: <= 150 ms).
 3. Ground plane on synthetic floors with people-sized boxes, a wall, 0.3 px noise and 15 %
    holes, several poses: the worst camera-height (%) and pitch (deg) errors (targets: 1 %,
    0.2 deg), and from exact markers.
@@ -63,7 +63,7 @@ def bench_aloe(repeats: int) -> dict | None:
     n = round_disparity_range(np.max(gt[np.isfinite(gt)]))
     base = DisparityConfig(max_disparity=n)
     methods = {"frog": base, "sgbm": replace(base, method="sgbm"),
-               "frog (downscale 2)": replace(base, frog=replace(base.frog, downscale=2))}
+               "frog-fast": replace(base, method="frog-fast")}
     seconds, maps = timed(methods, left, right, repeats)
     rows = []
     for name in methods:
@@ -78,8 +78,8 @@ def bench_realtime(repeats: int) -> dict:
     scene = FloorScene(height_m=1.2, pitch_deg=8.0)
     left, right, truth = render_pair(scene, camera, seed=0)
     base = DisparityConfig(max_disparity=128)
-    methods = {"frog": base, "frog (downscale 2)": replace(
-        base, frog=replace(base.frog, downscale=2)), "sgbm": replace(base, method="sgbm")}
+    methods = {"frog": base, "frog-fast": replace(base, method="frog-fast"),
+               "sgbm": replace(base, method="sgbm")}
     seconds, maps = timed(methods, left, right, repeats)
     rows = []
     for name in methods:

@@ -105,6 +105,8 @@ def test_methods_on_synthetic_pair(synthetic_pair) -> None:
         config.frog)(downscale=2)))
     assert half.shape == truth.shape
     assert bad(half, truth, 2) < 0.12
+    fast = compute_disparity(left, right, DisparityConfig(method="frog-fast", max_disparity=48))
+    np.testing.assert_array_equal(fast, half)
 
 
 def test_noise_and_gain_between_views(synthetic_pair) -> None:

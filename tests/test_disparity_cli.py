@@ -180,3 +180,15 @@ def test_eval_folder_of_scenes(scene_files) -> None:
 def test_eval_bad_method(scene_files) -> None:
     assert_one_line_error(run("eval", "--dataset", scene_files["mb"], "--method", "elas"),
                           "elas")
+
+
+@pytest.mark.parametrize("command", ["disparity", "ground-plane"])
+def test_help(command: str) -> None:
+    result = run(command, "--help")
+    assert result.exit_code == 0
+    assert "Example:" in result.output
+
+
+def test_eval_lists_stereo_kind() -> None:
+    result = run("eval", "--list-kinds")
+    assert result.exit_code == 0 and "stereo-disparity" in result.output

@@ -46,7 +46,8 @@ def register(app: typer.Typer) -> None:
         rectified: bool = typer.Option(False, "--rectified", help="The pairs are already "
                                        "rectified (a warning when their rows do not match)."),
         method: str | None = typer.Option(None, "--method", help=f"One of "
-                                          f"{', '.join(METHODS)} (default: frog)."),
+                                          f"{', '.join(METHODS)} (default: frog; frog-fast: half "
+                                          "resolution, for real time)."),
         max_disparity: int | None = typer.Option(None, "--max-disparity", help="Disparity "
                                                  "range in px (rounded up to 16; default "
                                                  "128)."),

@@ -246,6 +246,10 @@ def evaluate_scene(scene: StereoScene, methods: list[str], config: DisparityConf
     try:
         for method in methods:
             cfg = with_method(config, method, max_disparity)
+            # A small warm-up so that no method pays the first call's set-up in its time.
+            crop = (slice(0, min(64, left.shape[0])), slice(0, min(left.shape[1],
+                                                                   max_disparity + 64)))
+            compute_disparity(left[crop], right[crop], cfg)
             start = time.perf_counter()
             estimate = compute_disparity(left, right, cfg)
             seconds = time.perf_counter() - start

@@ -14,6 +14,8 @@ Two methods, chosen by name (:data:`METHODS`):
     over the filled pixels breaks up the streaks a row-wise fill leaves and a 5x5 median
     over everything removes the rest. Optionally it runs at a reduced resolution for
     speed (``downscale``).
+``frog-fast``
+    ``frog`` at half resolution (``downscale`` 2 at least): for the real-time pipeline.
 
 Disparities are float32 pixels of the left image (``x_right = x_left - d``), ``inf`` where
 invalid.
@@ -297,9 +299,14 @@ def _frog(left: np.ndarray, right: np.ndarray, config: DisparityConfig) -> np.nd
     return disparity.astype(np.float32)
 
 
+def _frog_fast(left: np.ndarray, right: np.ndarray, config: DisparityConfig) -> np.ndarray:
+    scale = max(2, config.frog.downscale)
+    return _frog(left, right, replace(config, frog=replace(config.frog, downscale=scale)))
+
+
 Method = Callable[[np.ndarray, np.ndarray, DisparityConfig], np.ndarray]
 
-METHODS: dict[str, Method] = {"frog": _frog, "sgbm": _sgbm}
+METHODS: dict[str, Method] = {"frog": _frog, "frog-fast": _frog_fast, "sgbm": _sgbm}
 DEFAULT_METHOD = "frog"
 
 

@@ -25,7 +25,8 @@ frog:                     # the default method
     mode: sgbm_3way
   pad_left: true          # match the left border too (pad by the range)
   fill: true              # fill rejected pixels from the background side of the row
-  fill_median: 25         # px, median over the filled pixels only (breaks up streaks), 0: none
+  fill_median: 0.02       # median over the filled pixels only (breaks up streaks), side as a
+                          #   share of the image width; 0: none
   median: 5               # median after the fill (0, 3 or 5)
   downscale: 1            # 2: match at half resolution (about 5x faster, a little worse)
   gray: true              # match grey levels

@@ -1,6 +1,6 @@
 """Dense disparity of rectified stereo pairs.
 
-Two methods, chosen by name (:data:`METHODS`):
+Three methods, chosen by name (:data:`METHODS`):
 
 ``sgbm``
     OpenCV's semi-global block matching (3-way mode) with the usual tuned parameters; it
@@ -10,10 +10,10 @@ Two methods, chosen by name (:data:`METHODS`):
     border is matched too, with OpenCV's left-right consistency check, uniqueness and
     speckle filtering; then every rejected pixel is filled from its nearest valid neighbours
     along the row with the smaller (farther, background) disparity, because rejected pixels
-    are mostly occlusions, which belong to the background (Hirschmüller 2008); a large median
-    over the filled pixels breaks up the streaks a row-wise fill leaves and a 5x5 median
-    over everything removes the rest. Optionally it runs at a reduced resolution for
-    speed (``downscale``).
+    are mostly occlusions, which belong to the background (Hirschmüller 2008); a median
+    2 % of the image width wide over the filled pixels breaks up the streaks a row-wise fill
+    leaves, and a 5x5 median over everything removes the rest. Optionally it runs at a
+    reduced resolution for speed (``downscale``).
 ``frog-fast``
     ``frog`` at half resolution (``downscale`` 2 at least): for the real-time pipeline.
 
@@ -79,9 +79,10 @@ class FrogConfig:
         Pad both images on the left by the disparity range so the left border is matched.
     fill : bool
         Fill rejected pixels (background side along the row).
-    fill_median : int
-        Side (px, at full resolution) of a median that smooths the filled pixels only, which
-        breaks up the streaks a row-wise fill leaves in large holes (0: none).
+    fill_median : float
+        Side of a median that smooths the filled pixels only, as a share of the image width
+        (so it means the same at any resolution); it breaks up the streaks a row-wise fill
+        leaves in large holes (0: none).
     median : int
         Median filter side after filling (0, 3 or 5).
     downscale : int
@@ -93,7 +94,7 @@ class FrogConfig:
     matcher: SgbmConfig = field(default_factory=lambda: SgbmConfig(block_size=3))
     pad_left: bool = True
     fill: bool = True
-    fill_median: int = 25
+    fill_median: float = 0.02
     median: int = 5
     downscale: int = 1
     gray: bool = True
@@ -286,7 +287,7 @@ def _frog(left: np.ndarray, right: np.ndarray, config: DisparityConfig) -> np.nd
     if cfg.fill:
         rejected = ~np.isfinite(disparity)
         disparity = fill_background(disparity)
-        size = int(cfg.fill_median) // scale
+        size = round(cfg.fill_median * disparity.shape[1])
         if size >= 3:
             disparity = smooth_filled(disparity, rejected, size | 1, n)
     disparity = median_finite(disparity, cfg.median)

@@ -1,9 +1,11 @@
 """Benchmark: frog's default disparity method against OpenCV SGBM-3way, and the ground plane.
 
-1. Aloe (``../shared/data/stereo/aloe``): bad1/2/4-all, invalid share and seconds of each
-   method at the same disparity range (the ground truth's, rounded up to 16), one OpenCV
-   thread, runs interleaved and repeated; the time is the median, reported as a ratio to
-   SGBM's in the same run (target: bad2 <= 8 % at <= 2x SGBM).
+1. Aloe (``../shared/data/stereo/aloe``) and Middlebury 2014 "Motorcycle" (reduced, as
+   scikit-image bundles it: a second indoor scene we did not tune on): bad1/2/4-all,
+   invalid share and seconds of each method at the same disparity range (the ground
+   truth's, rounded up to 16), one OpenCV thread, runs interleaved and repeated; the time
+   is the median, reported as a ratio to SGBM's in the same run (target: bad2 <= 8 % at
+   <= 2x SGBM).
 2. The real-time case, 1400x1024 at 128 disparities (a synthetic floor scene, exact
    disparity): ms per pair on one core for ``frog``, ``frog-fast`` (half resolution) and
    SGBM (goal: <= 150 ms).
@@ -54,12 +56,28 @@ def timed(methods: dict[str, DisparityConfig], left: np.ndarray, right: np.ndarr
     return {m: float(np.median(t)) for m, t in times.items()}, maps
 
 
+def motorcycle() -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Middlebury 2014 "Motorcycle" (reduced, with ground truth) as bundled by scikit-image."""
+    try:
+        from skimage import data
+
+        left, right, disp = data.stereo_motorcycle()
+    except Exception:  # not bundled in this scikit-image and no network: skip the scene
+        return None
+    gt = np.where(np.isfinite(disp) & (disp > 0), disp, np.inf).astype(np.float32)
+    return (cv2.cvtColor(left, cv2.COLOR_RGB2BGR), cv2.cvtColor(right, cv2.COLOR_RGB2BGR), gt)
+
+
 def bench_aloe(repeats: int) -> dict | None:
     scene = find_scene(shared_data() / "stereo" / "aloe")
     if scene is None:
         return None
     left, right = read_image(scene.left), read_image(scene.right)
-    gt = read_ground_truth(scene, left, right)
+    return bench_scene("aloe", left, right, read_ground_truth(scene, left, right), repeats)
+
+
+def bench_scene(name: str, left: np.ndarray, right: np.ndarray, gt: np.ndarray,
+                repeats: int) -> dict:
     n = round_disparity_range(np.max(gt[np.isfinite(gt)]))
     base = DisparityConfig(max_disparity=n)
     methods = {"frog": base, "sgbm": replace(base, method="sgbm"),
@@ -69,7 +87,7 @@ def bench_aloe(repeats: int) -> dict | None:
     for name in methods:
         rows.append({"method": name, **disparity_metrics(maps[name], gt),
                      "seconds": seconds[name], "ratio_to_sgbm": seconds[name] / seconds["sgbm"]})
-    return {"scene": "aloe", "size": [left.shape[1], left.shape[0]], "max_disparity": n,
+    return {"scene": name, "size": [left.shape[1], left.shape[0]], "max_disparity": n,
             "methods": rows}
 
 
@@ -119,11 +137,17 @@ def main() -> None:
     args = parser.parse_args()
     cv2.setNumThreads(1)
     console = Console()
-    results = {"aloe": bench_aloe(args.repeats), "realtime": bench_realtime(args.repeats),
-               "ground": bench_ground()}
-    if results["aloe"] is not None:
-        aloe = results["aloe"]
-        table = Table(title=f"Aloe {aloe['size'][0]}x{aloe['size'][1]}, disparities "
+    moto = motorcycle()
+    results = {"aloe": bench_aloe(args.repeats),
+               "motorcycle": None if moto is None else bench_scene("motorcycle", *moto,
+                                                                   args.repeats),
+               "realtime": bench_realtime(args.repeats), "ground": bench_ground()}
+    for key in ("aloe", "motorcycle"):
+        aloe = results[key]
+        if aloe is None:
+            console.print(f"{key} not found (shared data / scikit-image): skipped")
+            continue
+        table = Table(title=f"{key} {aloe['size'][0]}x{aloe['size'][1]}, disparities "
                             f"[0, {aloe['max_disparity']}), 1 thread, median of "
                             f"{args.repeats}")
         for col in ("method", "bad1", "bad2", "bad4", "invalid", "avgerr px", "s", "x SGBM"):
@@ -134,8 +158,6 @@ def main() -> None:
                           f"{r['avgerr']:.2f}", f"{r['seconds']:.3f}",
                           f"{r['ratio_to_sgbm']:.2f}")
         console.print(table)
-    else:
-        console.print("Aloe not found under the shared data: skipped")
     rt = results["realtime"]
     table = Table(title="1400x1024 at 128 disparities (synthetic floor scene), 1 thread")
     for col in ("method", "bad2", "invalid", "ms per pair", "x SGBM"):

@@ -167,3 +167,18 @@ def test_aloe_target(shared_data: Path) -> None:
     assert rows["frog"]["bad2"] <= 0.08
     assert rows["sgbm"]["bad2"] > 0.25  # the issue measured 29.7 %
     assert rows["frog"]["invalid"] == 0.0
+
+
+def test_motorcycle_second_real_scene() -> None:
+    """Middlebury 2014 Motorcycle as scikit-image bundles it: a scene not used for tuning."""
+    data = pytest.importorskip("skimage.data")
+    try:
+        left, right, disp = data.stereo_motorcycle()
+    except Exception as exc:  # not bundled and no network
+        pytest.skip(f"scikit-image's stereo_motorcycle unavailable: {exc}")
+    truth = np.where(np.isfinite(disp) & (disp > 0), disp, np.inf).astype(np.float32)
+    n = round_disparity_range(np.max(truth[np.isfinite(truth)]))
+    ours = compute_disparity(left, right, DisparityConfig(max_disparity=n))
+    peer = compute_disparity(left, right, DisparityConfig(method="sgbm", max_disparity=n))
+    assert bad(ours, truth, 2) <= 0.09
+    assert bad(peer, truth, 2) > 0.15

@@ -182,3 +182,32 @@ def test_motorcycle_second_real_scene() -> None:
     peer = compute_disparity(left, right, DisparityConfig(method="sgbm", max_disparity=n))
     assert bad(ours, truth, 2) <= 0.09
     assert bad(peer, truth, 2) > 0.15
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_aloe_time_ratio(shared_data: Path) -> None:
+    """frog at most 2x OpenCV SGBM-3way on Aloe, same range, one thread, interleaved runs."""
+    import time
+
+    import cv2
+
+    from frogcli.evaluation.stereo import find_scene
+    from frogcli.io.images import read_image
+
+    scene = find_scene(shared_data / "stereo" / "aloe")
+    assert scene is not None
+    left, right = read_image(scene.left), read_image(scene.right)
+    configs = {m: DisparityConfig(method=m, max_disparity=224) for m in ("frog", "sgbm")}
+    times: dict[str, list[float]] = {m: [] for m in configs}
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        for _ in range(3):
+            for method, config in configs.items():
+                start = time.perf_counter()
+                compute_disparity(left, right, config)
+                times[method].append(time.perf_counter() - start)
+    finally:
+        cv2.setNumThreads(previous)
+    assert np.median(times["frog"]) <= 2.0 * np.median(times["sgbm"])

@@ -167,7 +167,14 @@ def sgbm_raw(left: np.ndarray, right: np.ndarray, max_disparity: int,
         preFilterCap=config.pre_filter_cap, uniquenessRatio=config.uniqueness,
         speckleWindowSize=config.speckle_window, speckleRange=config.speckle_range,
         mode=_MODES[config.mode])
-    raw = matcher.compute(left, right)
+    if left.shape[1] <= max_disparity:
+        # No pixel can be matched over the whole range (and OpenCV would fail).
+        return np.full(left.shape[:2], np.inf, np.float32)
+    try:
+        raw = matcher.compute(left, right)
+    except cv2.error:
+        raise DataError(f"OpenCV SGBM failed on a {left.shape[1]}x{left.shape[0]} pair with "
+                        f"{max_disparity} disparities: use a smaller --max-disparity") from None
     disparity = raw.astype(np.float32) * np.float32(1.0 / 16.0)
     disparity[raw < 0] = np.inf
     return disparity

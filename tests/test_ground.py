@@ -244,3 +244,15 @@ def test_command_bad_input(rig_and_pairs, tmp_path: Path, case: str, fragments: 
         args += ["--markers", rig_and_pairs["on_floor"]]
     assert_one_line_error(run(*args), *fragments)
     assert not list(tmp_path.iterdir())
+
+
+def test_command_warns_on_unrectified_pairs(rig_and_pairs, tmp_path: Path) -> None:
+    pairs = tmp_path / "pairs"
+    pairs.mkdir()
+    left = cv2.imread(str(rig_and_pairs["pairs"] / "left01.png"), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(rig_and_pairs["pairs"] / "right01.png"), cv2.IMREAD_GRAYSCALE)
+    cv2.imwrite(str(pairs / "left01.png"), left)
+    cv2.imwrite(str(pairs / "right01.png"), np.roll(right, 8, axis=0))
+    result = run("ground-plane", "--rig", rig_and_pairs["rig"], "--stereo-dir", pairs,
+                 "--rectified", "-o", tmp_path / "g.yaml", "--max-disparity", 64)
+    assert "does not look rectified" in " ".join(result.stderr.split())

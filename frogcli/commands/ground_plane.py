@@ -14,6 +14,7 @@ from frogcli.geometry.disparity import DisparityConfig, with_method
 from frogcli.geometry.ground import GroundConfig
 from frogcli.io.ground import ground_to_dict
 from frogcli.io.rig import read_rig
+from frogcli.pipelines.disparity import ROW_MISMATCH_PX, rectification_offsets
 from frogcli.pipelines.ground import find_ground, write_ground_run
 
 
@@ -59,6 +60,11 @@ def register(app: typer.Typer) -> None:
         disparity_config = with_method(load_config(DisparityConfig, "disparity"), None,
                                        max_disparity)
         rig = read_rig(rig_path)
+        if rectified and stereo_dir is not None:
+            for name, offset in rectification_offsets(stereo_dir, max_frames).items():
+                if offset is not None and offset > ROW_MISMATCH_PX:
+                    console.warn(f"{name}: matched features differ by {offset:.1f} px in "
+                                 "rows; the pair does not look rectified (drop --rectified)")
         with console.progress("disparity") as bar:
             run = find_ground(rig, config, disparity_config, markers, stereo_dir, rectified,
                               max_frames, seed, bar)

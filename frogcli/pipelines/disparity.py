@@ -227,3 +227,16 @@ def disparity_folder(stereo_dir: Path, out_dir: Path, config: DisparityConfig,
             if progress is not None:
                 progress(i + 1, len(pairs))
     return results
+
+
+def rectification_offsets(stereo_dir: Path, max_pairs: int | None = None
+                          ) -> dict[str, float | None]:
+    """Median row offset (px) of matched features per pair of ``stereo_dir``.
+
+    For pairs said to be rectified: an offset above :data:`ROW_MISMATCH_PX` means they are
+    not. ``None`` where too few features matched.
+    """
+    pairs = find_stereo_pairs(stereo_dir).pairs
+    if max_pairs is not None:
+        pairs = pairs[:max(1, max_pairs)]
+    return {p.name: row_offset(read_image(p.left), read_image(p.right)) for p in pairs}

@@ -256,3 +256,21 @@ def test_command_warns_on_unrectified_pairs(rig_and_pairs, tmp_path: Path) -> No
     result = run("ground-plane", "--rig", rig_and_pairs["rig"], "--stereo-dir", pairs,
                  "--rectified", "-o", tmp_path / "g.yaml", "--max-disparity", 64)
     assert "does not look rectified" in " ".join(result.stderr.split())
+
+
+def test_demo_scene_writer(tmp_path: Path) -> None:
+    from frogcli.io.ground import read_markers
+    from frogcli.io.pfm import read_pfm
+    from frogcli.io.rig import read_rig
+    from frogcli.synth.ground import write_floor_scene
+
+    folder = write_floor_scene(tmp_path / "floor")
+    rig = read_rig(folder / "rig.yaml")
+    camera = GroundCamera.from_rig(rig)
+    assert camera == GroundCamera(500.0, 320.0, 240.0, 0.12, 640, 480)
+    markers = read_markers(folder / "markers.yaml")
+    assert markers.floor is not None
+    plane = ground_from_markers(markers.image, markers.floor, camera)
+    assert plane.camera_height == pytest.approx(1.2, abs=1e-6)
+    assert read_pfm(folder / "disparity.pfm").shape == (480, 640)
+    assert (folder / "pairs" / "left01.png").is_file()

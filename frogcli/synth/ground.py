@@ -9,10 +9,11 @@ views agree.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from frogcli.geometry.ground import GroundCamera, GroundPlane, plane_from_normal
+from frogcli.geometry.ground import GroundCamera, GroundPlane, floor_axes, plane_from_normal
 from frogcli.geometry.rig import StereoRig
 
 
@@ -174,3 +175,48 @@ def synthetic_rig(camera: GroundCamera) -> StereoRig:
     return StereoRig("pinhole", "plumb_bob", (camera.width, camera.height), k, np.zeros(5), k,
                      np.zeros(5), eye, t, skew, kinv.T @ skew @ kinv, eye, eye, p1, p2, q,
                      board=(9, 6), square_size=1.0)
+
+
+DEMO_CAMERA = GroundCamera(500.0, 320.0, 240.0, 0.12, 640, 480)
+
+
+def write_floor_scene(folder: Path | str, scene: FloorScene | None = None,
+                      camera: GroundCamera = DEMO_CAMERA, seed: int = 0,
+                      force: bool = False) -> Path:
+    """Write a synthetic floor scene for demos: ``rig.yaml``, ``pairs/left01.png`` +
+    ``right01.png``, ``disparity.pfm`` (exact) and ``markers.yaml`` (9 floor markers with
+    their floor positions, metres).
+
+    Returns
+    -------
+    Path
+        ``folder``, written as a whole (an existing non-empty one only with ``force``).
+    """
+    import cv2
+    import yaml
+
+    from frogcli.io.atomic import atomic_dir
+    from frogcli.io.pfm import write_pfm
+    from frogcli.io.rig import write_rig
+
+    scene = scene or FloorScene()
+    folder = Path(folder)
+    left, right, disparity = render_pair(scene, camera, seed)
+    plane = true_plane(scene, camera)
+    origin, right_axis, forward = floor_axes(plane)
+    floor = np.array([(x, y) for x in (-0.5, 0.0, 0.3) for y in (2.0, 3.5, 5.0)])
+    u, v = plane.ground_to_image(*(origin + floor[:, :1] * right_axis
+                                   + floor[:, 1:] * forward)[:, [0, 2]].T)
+    with atomic_dir(folder, force) as tmp:
+        write_rig(tmp / "rig.yaml", synthetic_rig(camera))
+        (tmp / "pairs").mkdir()
+        cv2.imwrite(str(tmp / "pairs" / "left01.png"), left)
+        cv2.imwrite(str(tmp / "pairs" / "right01.png"), right)
+        write_pfm(tmp / "disparity.pfm", disparity)
+        markers = [{"u": float(a), "v": float(b), "x": float(x), "y": float(y)}
+                   for a, b, (x, y) in zip(u, v, floor, strict=True)]
+        (tmp / "markers.yaml").write_text(yaml.safe_dump(
+            {"markers": markers, "truth": {"height_m": scene.height_m,
+                                           "pitch_deg": scene.pitch_deg,
+                                           "roll_deg": scene.roll_deg}}, sort_keys=False))
+    return folder

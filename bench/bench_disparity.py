@@ -122,7 +122,7 @@ def bench_ground() -> dict:
         truth = true_plane(scene, camera)
         origin, right, forward = floor_axes(truth)
         floor = np.array([(x, y) for x in (-0.5, 0.0, 0.3) for y in (2.0, 3.5, 5.0)])
-        u, v = truth._project(origin + floor[:, :1] * right + floor[:, 1:] * forward)
+        u, v = truth.project(origin + floor[:, :1] * right + floor[:, 1:] * forward)
         marked = markers_fit(np.stack([u, v], axis=1), floor, camera)
         marker_err.append(abs(marked.camera_height - h) / h * 100)
     return {"poses": len(poses), "noise_px": 0.3, "holes": 0.15,

@@ -83,7 +83,7 @@ def _floor_markers(scene: FloorScene, noise: float, rng: np.random.Generator
     origin, right, forward = floor_axes(truth)
     floor = np.array([(x, y) for x in (-0.5, 0.0, 0.3) for y in (2.0, 3.5, 5.0)])
     points = origin + floor[:, :1] * right + floor[:, 1:] * forward
-    u, v = truth._project(points)
+    u, v = truth.project(points)
     image = np.stack([u, v], axis=1) + rng.normal(0, noise, (len(floor), 2))
     return image, floor, points
 
@@ -119,8 +119,12 @@ def test_maps_round_trip(height: float, pitch: float, roll: float, x: float, z: 
     assert back_z == pytest.approx(z, rel=1e-6)
     foot, head = plane.row_of_person(1.75, z, x)
     assert foot == pytest.approx(v, abs=1e-6)
-    head_point = np.array([x, 0.0, z]) - 1.75 * plane.normal
-    assume(head_point[2] > 0.1)  # the head in front of the camera
+    origin, _, forward = floor_axes(plane)
+    foot_point = np.array([x, (plane.d - plane.normal[0] * x - plane.normal[2] * z)
+                           / plane.normal[1], z])
+    head_point = foot_point - 1.75 * plane.normal
+    # A person ahead of the camera's foot point, head in front of the image plane.
+    assume((foot_point - origin) @ forward > 0.2 and head_point[2] > 0.1)
     assert head < foot
     # The floor's disparity at the foot point is f B / Z.
     assert plane.floor_disparity(u, v) == pytest.approx(CAMERA.focal_px * CAMERA.baseline_m / z,

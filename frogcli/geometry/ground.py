@@ -132,9 +132,10 @@ class GroundPlane:
         x = np.asarray(x, np.float64)
         z = np.asarray(z, np.float64)
         y = (self.d - self.normal[0] * x - self.normal[2] * z) / self.normal[1]
-        return self._project(np.stack([x, y, z], axis=-1))
+        return self.project(np.stack([x, y, z], axis=-1))
 
-    def _project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Image points ``(u, v)`` (px) of ``(..., 3)`` camera-frame points (m)."""
         cam = self.camera
         with np.errstate(divide="ignore", invalid="ignore"):
             u = cam.focal_px * points[..., 0] / points[..., 2] + cam.cx
@@ -164,7 +165,7 @@ class GroundPlane:
         y = (self.d - self.normal[0] * x - self.normal[2] * z) / self.normal[1]
         foot = np.stack(np.broadcast_arrays(x, y, z), axis=-1)
         head = foot - h[..., None] * self.normal
-        return self._project(foot)[1], self._project(head)[1]
+        return self.project(foot)[1], self.project(head)[1]
 
     def floor_disparity(self, u: np.ndarray | float, v: np.ndarray | float) -> np.ndarray:
         """Disparity (px) the floor has at image points ``(u, v)`` (<= 0 above the horizon)."""
@@ -502,7 +503,7 @@ def draw_grid(image: np.ndarray, plane: GroundPlane, spacing_m: float = 1.0,
         samples = samples[samples[:, 2] > 0.2]
         if samples.shape[0] < 2:
             continue
-        u, v = plane._project(samples)
+        u, v = plane.project(samples)
         pts = np.round(np.stack([u, v], axis=1) * 16).astype(np.int32)
         cv2.polylines(out, [pts], False, (0, 255, 255), 1, cv2.LINE_AA, shift=4)
     return out

@@ -159,6 +159,7 @@ class PairMatcher:
         return disparity, time.perf_counter() - start, offset
 
     def write(self, disparity: np.ndarray, pfm: Path, force: bool) -> None:
+        """Write ``pfm``, its colour PNG and (with ``depth``) its depth PNG beside it."""
         pfm, png, depth = _outputs(pfm, self.depth)
         write_pfm(pfm, disparity, force)
         with atomic_path(png, force) as tmp:

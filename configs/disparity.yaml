@@ -24,6 +24,8 @@ frog:                     # the default method
     pre_filter_cap: 63
     mode: sgbm_3way
   pad_left: true          # match the left border too (pad by the range)
+  border_window: 0.025    # left of a row's first match: extrapolate the line of the matches
+                          #   in this share of the width (0: plain fill)
   fill: true              # fill rejected pixels from the background side of the row
   fill_median: 0.02       # median over the filled pixels only (breaks up streaks), side as a
                           #   share of the image width; 0: none

@@ -15,6 +15,7 @@ from frogcli.errors import ConfigError, DataError
 from frogcli.geometry.disparity import (
     DisparityConfig,
     compute_disparity,
+    extrapolate_left_border,
     fill_background,
     fill_background_reference,
     round_disparity_range,
@@ -107,6 +108,17 @@ def test_methods_on_synthetic_pair(synthetic_pair) -> None:
     assert bad(half, truth, 2) < 0.12
     fast = compute_disparity(left, right, DisparityConfig(method="frog-fast", max_disparity=48))
     np.testing.assert_array_equal(fast, half)
+
+
+def test_left_border_extrapolation() -> None:
+    x = np.arange(60, dtype=np.float32)
+    disp = np.vstack([40 - 0.1 * x, 30 + 0 * x, np.where(x % 2, 20.0, 35.0)]).astype(np.float32)
+    disp[:, :12] = np.inf
+    out = extrapolate_left_border(disp, 16)
+    np.testing.assert_allclose(out[0, :12], 40 - 0.1 * x[:12], atol=1e-4)  # the slope holds
+    np.testing.assert_allclose(out[1, :12], 30, atol=1e-4)
+    assert np.isinf(out[2, :12]).all()  # no line fits: left to the plain fill
+    np.testing.assert_array_equal(out[:, 12:], disp[:, 12:])
 
 
 def test_noise_and_gain_between_views(synthetic_pair) -> None:

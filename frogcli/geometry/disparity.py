@@ -9,7 +9,8 @@ Three methods, chosen by name (:data:`METHODS`):
     The same matcher on grey levels, run on images padded on the left so that the left
     border is matched too, with OpenCV's left-right consistency check, uniqueness and
     speckle filtering; then every rejected pixel is filled from its nearest valid neighbours
-    along the row with the smaller (farther, background) disparity, because rejected pixels
+    along the row with the smaller (farther, background) disparity (left of a row's first
+    match, out of the right view, along the line of the next matches), because rejected pixels
     are mostly occlusions, which belong to the background (Hirschmüller 2008); a median
     2 % of the image width wide over the filled pixels breaks up the streaks a row-wise fill
     leaves, and a 5x5 median over everything removes the rest. Optionally it runs at a
@@ -77,6 +78,11 @@ class FrogConfig:
         The matcher run on the padded pair.
     pad_left : bool
         Pad both images on the left by the disparity range so the left border is matched.
+    border_window : float
+        Pixels left of a row's first match (out of the right camera's view) are extrapolated
+        along the line fitted to the matches in the next ``border_window`` of the image width
+        (surfaces are mostly planar there: a slanted wall or floor keeps its slope), when
+        that line fits (see :func:`extrapolate_left_border`); 0: plain fill.
     fill : bool
         Fill rejected pixels (background side along the row).
     fill_median : float
@@ -93,6 +99,7 @@ class FrogConfig:
 
     matcher: SgbmConfig = field(default_factory=lambda: SgbmConfig(block_size=3))
     pad_left: bool = True
+    border_window: float = 0.025
     fill: bool = True
     fill_median: float = 0.02
     median: int = 5
@@ -209,6 +216,57 @@ def fill_background(disparity: np.ndarray) -> np.ndarray:
     return np.where(valid, disparity, np.minimum(from_left, from_right)).astype(np.float32)
 
 
+def extrapolate_left_border(disparity: np.ndarray, window: int, max_rms: float = 0.5,
+                            max_slope: float = 0.5) -> np.ndarray:
+    """Extrapolate each row's first matches leftwards along their fitted line.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+        ``inf`` where invalid.
+    window : int
+        Columns (px) from a row's first valid pixel whose valid values are fitted with a line.
+    max_rms : float
+        Largest residual RMS (px) of a usable line (else the row is left alone).
+    max_slope : float
+        Largest usable slope (px of disparity per px).
+
+    Returns
+    -------
+    (H, W) float32
+        The pixels left of each row's first valid one set to the line (at least 0) where the
+        fit is good and holds at least ``window / 2`` pixels; all else unchanged.
+    """
+    disparity = np.asarray(disparity, dtype=np.float32)
+    h, w = disparity.shape
+    valid = np.isfinite(disparity)
+    has = valid.any(axis=1)
+    first = np.where(has, valid.argmax(axis=1), w)
+    cols = first[:, None] + np.arange(window)[None, :]
+    inside = cols < w
+    cols = np.minimum(cols, w - 1)
+    values = disparity[np.arange(h)[:, None], cols]
+    ok = inside & np.isfinite(values)
+    n = ok.sum(axis=1).astype(np.float64)
+    xs = np.where(ok, cols, 0).astype(np.float64)
+    ys = np.where(ok, values, 0).astype(np.float64)
+    sx, sy = xs.sum(axis=1), ys.sum(axis=1)
+    sxx, sxy = (xs * xs).sum(axis=1), (xs * ys).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (n * sxy - sx * sy) / (n * sxx - sx * sx)
+        offset = (sy - slope * sx) / n
+        resid = np.where(ok, ys - (offset[:, None] + slope[:, None] * xs), 0.0)
+        rms = np.sqrt((resid ** 2).sum(axis=1) / n)
+    good = (has & (n >= window / 2) & np.isfinite(slope) & (np.abs(slope) <= max_slope)
+            & (rms <= max_rms))
+    x = np.arange(w)[None, :]
+    region = (x < first[:, None]) & good[:, None]
+    line = np.maximum(offset[:, None] + slope[:, None] * x, 0.0)
+    out = disparity.copy()
+    out[region] = line[region]
+    return out
+
+
 def fill_background_reference(disparity: np.ndarray) -> np.ndarray:
     """Plain-loop reference of :func:`fill_background` (for tests; slow)."""
     disparity = np.asarray(disparity, dtype=np.float32)
@@ -293,6 +351,9 @@ def _frog(left: np.ndarray, right: np.ndarray, config: DisparityConfig) -> np.nd
         disparity = sgbm_raw(left, right, n, cfg.matcher)
     if cfg.fill:
         rejected = ~np.isfinite(disparity)
+        window = round(cfg.border_window * disparity.shape[1])
+        if window >= 4:
+            disparity = extrapolate_left_border(disparity, window)
         disparity = fill_background(disparity)
         size = round(cfg.fill_median * disparity.shape[1])
         if size >= 3:

@@ -77,3 +77,22 @@ def test_errors(tmp_path: Path) -> None:
         read_artefact(foreign)
     with pytest.raises(ArtefactError, match="does not exist"):
         read_artefact(tmp_path / "missing.h5")
+
+
+def test_atomic_outputs_get_the_usual_modes(tmp_path: Path) -> None:
+    """mkstemp makes 0600 files; an output must be readable like any file open() creates."""
+    import os
+    import stat
+
+    from frogcli.io.atomic import atomic_dir, atomic_path
+
+    mask = os.umask(0o022)
+    try:
+        with atomic_path(tmp_path / "a.txt") as tmp:
+            tmp.write_text("x")
+        with atomic_dir(tmp_path / "d") as tmp:
+            (tmp / "f").write_text("y")
+    finally:
+        os.umask(mask)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "d").stat().st_mode) == 0o755

@@ -1,0 +1,1 @@
+"""Image features: HOG on person windows."""

@@ -1,0 +1,199 @@
+"""Readers of the pedestrian data: person crops, orientation labels, person-free images.
+
+Each reader returns model-size windows in the convention of :mod:`frogcli.features.hog`
+together with the group each crop belongs to (source image or person), so validation splits
+never share a person or a source image with training.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from frogcli.errors import DataError
+from frogcli.features.hog import (
+    WindowConvention,
+    inria_crop_to_window,
+    tight_crop_to_window,
+    to_model_window,
+)
+from frogcli.io.images import is_image_path, read_image
+
+LABELS_FILE = "labels.csv"
+LABEL_COLUMNS = ("file", "orientation_deg")
+_INRIA_NAME = re.compile(r"crop(\d{6})[a-z]*\.", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class PersonWindows:
+    """Person windows with their groups and (maybe) orientations.
+
+    Attributes
+    ----------
+    windows : (N, H, W, 3) uint8
+        Model-size BGR windows.
+    groups : (N,) str
+        Source image or person of each window (split key).
+    angles_deg : (N,) float
+        Body orientation in degrees (0 = facing the camera, 90 = facing image right), NaN
+        where unknown.
+    names : (N,) str
+        File names.
+    """
+
+    windows: np.ndarray
+    groups: np.ndarray
+    angles_deg: np.ndarray
+    names: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def subset(self, mask: np.ndarray) -> PersonWindows:
+        """The windows where ``mask`` (bool or index array) selects."""
+        return PersonWindows(self.windows[mask], self.groups[mask], self.angles_deg[mask],
+                             self.names[mask])
+
+    def flipped(self) -> PersonWindows:
+        """Mirror images: x flipped, angle -> (360 - angle) mod 360."""
+        return PersonWindows(np.ascontiguousarray(self.windows[:, :, ::-1]), self.groups,
+                             np.mod(360.0 - self.angles_deg, 360.0), self.names)
+
+    @staticmethod
+    def concat(parts: list[PersonWindows]) -> PersonWindows:
+        """All windows of ``parts`` in order."""
+        return PersonWindows(np.concatenate([p.windows for p in parts]),
+                             np.concatenate([p.groups for p in parts]),
+                             np.concatenate([p.angles_deg for p in parts]),
+                             np.concatenate([p.names for p in parts]))
+
+
+def list_images(folder: Path) -> list[Path]:
+    """Image files directly in ``folder``, sorted by name.
+
+    Raises
+    ------
+    DataError
+        ``folder`` is missing or holds no image.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise DataError(f"{folder} is not a folder: check the path")
+    files = sorted(p for p in folder.iterdir() if p.is_file() and is_image_path(p))
+    if not files:
+        raise DataError(f"{folder} holds no image files (png, jpg, ...): check the path")
+    return files
+
+
+def read_inria_crops(folder: Path, convention: WindowConvention) -> PersonWindows:
+    """INRIA person crops (96×160 with a 16 px border) -> windows grouped by source image.
+
+    Files named ``cropNNNNNNx.png`` are grouped by ``NNNNNN``; other names are their own group.
+    """
+    files = list_images(folder)
+    windows = np.empty((len(files), convention.height, convention.width, 3), np.uint8)
+    groups = []
+    for i, path in enumerate(files):
+        image = read_image(path)
+        windows[i] = to_model_window(inria_crop_to_window(image), convention, name=str(path))
+        match = _INRIA_NAME.match(path.name)
+        groups.append(f"inria:{match.group(1)}" if match else f"inria:{path.stem}")
+    return PersonWindows(windows, np.asarray(groups), np.full(len(files), np.nan),
+                         np.asarray([p.name for p in files]))
+
+
+def read_orientation_labels(folder: Path) -> list[dict[str, str]]:
+    """Rows of ``folder/labels.csv`` (``file, orientation_deg`` and optional ``person_id``).
+
+    Raises
+    ------
+    DataError
+        Missing file or columns, bad angle, listed image missing.
+    """
+    path = Path(folder) / LABELS_FILE
+    if not path.is_file():
+        raise DataError(f"{folder} has no {LABELS_FILE}: expected columns file, person_id, "
+                        "camera, orientation_deg")
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        columns = [c.strip() for c in (reader.fieldnames or [])]
+        missing = [c for c in LABEL_COLUMNS if c not in columns]
+        if missing:
+            raise DataError(f"{path} lacks column(s) {', '.join(missing)}: expected file, "
+                            "person_id, camera, orientation_deg")
+        rows = [{k.strip(): (v or "").strip() for k, v in row.items() if k} for row in reader]
+    if not rows:
+        raise DataError(f"{path} lists no crops: add rows file,person_id,camera,orientation_deg")
+    for line, row in enumerate(rows, start=2):
+        try:
+            float(row["orientation_deg"])
+        except ValueError:
+            raise DataError(f"{path} line {line}: orientation_deg {row['orientation_deg']!r} "
+                            "is not a number of degrees") from None
+        if not (Path(folder) / row["file"]).is_file():
+            raise DataError(f"{path} line {line}: {row['file']} does not exist in {folder}")
+    return rows
+
+
+def read_orientation_crops(folder: Path, convention: WindowConvention,
+                           tight: bool = True, strict: bool = False) -> PersonWindows:
+    """Orientation-labelled person crops (a folder with ``labels.csv``) -> windows.
+
+    Parameters
+    ----------
+    folder : Path
+    convention : WindowConvention
+    tight : bool
+        The crops are tight around the person (VIPeR): pad them to the convention. Crops that
+        already are 1:2 windows or INRIA crops are taken as they are.
+    strict : bool
+        Reject crops that are not 1:2 windows (only with ``tight`` false).
+    """
+    rows = read_orientation_labels(folder)
+    windows = np.empty((len(rows), convention.height, convention.width, 3), np.uint8)
+    for i, row in enumerate(rows):
+        path = Path(folder) / row["file"]
+        image = read_image(path)
+        h, w = image.shape[:2]
+        if tight and w / h < 0.5 * (1 - 0.5 * convention.aspect_tolerance):
+            image = tight_crop_to_window(image, convention.person_fraction)
+        windows[i] = to_model_window(image, convention, strict and not tight, str(path))
+    groups = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
+    angles = np.mod(np.asarray([float(r["orientation_deg"]) for r in rows]), 360.0)
+    return PersonWindows(windows, groups, angles, np.asarray([r["file"] for r in rows]))
+
+
+def read_negative_images(folder: Path) -> tuple[list[np.ndarray], list[str]]:
+    """Person-free images of ``folder`` (BGR) and their file names."""
+    files = list_images(folder)
+    return [read_image(p) for p in files], [p.name for p in files]
+
+
+def split_groups(groups: np.ndarray, fractions: tuple[float, ...], seed: int) -> np.ndarray:
+    """Assign every item to a part by its group, so no group straddles two parts.
+
+    Parameters
+    ----------
+    groups : (N,) str
+    fractions : tuple of float
+        Share of the groups in parts 1, 2, ...; part 0 takes the rest.
+    seed : int
+
+    Returns
+    -------
+    part : (N,) int
+    """
+    unique = np.unique(groups)
+    order = np.random.default_rng(seed).permutation(len(unique))
+    part_of_group = np.zeros(len(unique), int)
+    start = 0
+    for k, frac in enumerate(fractions, start=1):
+        count = round(frac * len(unique))
+        part_of_group[order[start:start + count]] = k
+        start += count
+    lookup = dict(zip(unique.tolist(), part_of_group.tolist(), strict=True))
+    return np.asarray([lookup[g] for g in groups.tolist()], int)

@@ -1,0 +1,489 @@
+"""Orientation experts: P(person) and a 360-bin body-orientation pdf for person windows.
+
+Enzweiler & Gavrila (CVPR 2010, "Integrated pedestrian classification and orientation
+estimation"): four linear-SVM experts on HOG, one per body orientation (front 0°, right 90°,
+back 180°, left 270°), each trained on its orientation's people against background. Their
+outputs, calibrated on held-out data, give
+
+- the mixture weights ``w_i = P(ω_i | x)`` (a multinomial Platt scaling of the four expert
+  scores, fitted on held-out orientation-labelled people),
+- ``P(person | x)`` (Platt scaling of the expert scores and of a shared person/background
+  term trained on every person, fitted on held-out people and background), and
+- the orientation pdf ``p(θ | x) = Σ_i w_i N_wrapped(θ; μ_i, σ = 45°)`` over 360 one-degree
+  bins, normalised to sum 1; the maximum-likelihood orientation is its argmax.
+
+Angles are degrees here (people-facing outputs): 0 = facing the camera, 90 = facing the
+image's right edge, 180 = back to the camera.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.svm import LinearSVC
+
+from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
+from frogcli.features.hog import HogFeatures, HogParams, WindowConvention, to_model_windows
+from frogcli.features.windows import mine_hard_negatives, sample_windows
+from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
+from frogcli.io.peds import PersonWindows
+
+EXPERTS_FORMAT = "orientation-experts"
+EXPERTS_FORMAT_VERSION = 1
+EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
+EXPERT_NAMES = ("front", "right", "back", "left")
+N_BINS = 360
+_FIX = "train one with frog train-experts -o experts.h5, or pass --experts default"
+
+StageProgress = Callable[[str, int, int], None]
+
+
+@dataclass(frozen=True)
+class TrainSection:
+    """How the experts are trained.
+
+    Attributes
+    ----------
+    C : float
+        LinearSVC regularisation (all experts and the shared term).
+    random_negatives : int
+        Background windows sampled at random scales from the training images.
+    max_rounds : int
+        Bootstrapping rounds at most (each: retrain, then mine the training images densely).
+    min_fp_drop : float
+        Stop bootstrapping when the mined false positives fall by less than this share.
+    mine_threshold : float
+        SVM margin at or above which a background window is a hard negative.
+    max_per_image : int
+        Hard negatives kept per image and round (the highest-scoring).
+    stride, scale_step : int, float
+        Dense scan of the negative images: grid step (px) and pyramid factor.
+    diagonals : {"drop", "both"}
+        Diagonal people (45°, 135°, ...): left out of the experts, or positives of both
+        neighbouring experts.
+    others_as_negatives : bool
+        People facing at least 90° away from an expert are negatives of that expert, which
+        makes the expert scores tell orientations apart.
+    shared_term : bool
+        A fifth SVM of all people (INRIA included) against background enters P(person).
+    max_iter : int
+        LinearSVC iterations.
+    """
+
+    C: float = 0.01
+    random_negatives: int = 12000
+    max_rounds: int = 4
+    min_fp_drop: float = 0.1
+    mine_threshold: float = -1.0
+    max_per_image: int = 300
+    stride: int = 8
+    scale_step: float = 1.2
+    diagonals: Literal["drop", "both"] = "drop"
+    others_as_negatives: bool = True
+    shared_term: bool = True
+    max_iter: int = 3000
+
+    def __post_init__(self) -> None:
+        if self.C <= 0 or self.random_negatives < 100 or self.max_rounds < 0:
+            raise ConfigError("train.C must be > 0, train.random_negatives >= 100, "
+                              "train.max_rounds >= 0")
+
+
+@dataclass(frozen=True)
+class CalibrationSection:
+    """Held-out calibration.
+
+    Attributes
+    ----------
+    random_negatives : int
+        Background windows sampled from the calibration images.
+    mine_threshold : float
+        Hard background windows of the calibration images (margin at or above) are added,
+        so the person calibration sees the tail the detector meets.
+    C : float
+        Inverse regularisation of the (multinomial) logistic Platt scalings.
+    """
+
+    random_negatives: int = 10000
+    mine_threshold: float = -1.0
+    C: float = 1.0
+
+
+@dataclass(frozen=True)
+class ExpertsModelConfig:
+    """The parts of the experts configuration the model itself uses."""
+
+    window: WindowConvention = field(default_factory=WindowConvention)
+    hog: HogParams = field(default_factory=HogParams)
+    train: TrainSection = field(default_factory=TrainSection)
+    calibration: CalibrationSection = field(default_factory=CalibrationSection)
+    sigma_deg: float = 45.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ExpertsOutput:
+    """What the experts say about N windows.
+
+    Attributes
+    ----------
+    person_probability : (N,) float
+    orientation_deg : (N,) float
+        Maximum-likelihood orientation (argmax of the pdf), degrees.
+    weights : (N, 4) float
+        Mixture weights of the front, right, back, left experts (sum 1).
+    pdf : (N, 360) float
+        Orientation pdf over one-degree bins (bin k = k degrees), each row sums to 1.
+    """
+
+    person_probability: np.ndarray
+    orientation_deg: np.ndarray
+    weights: np.ndarray
+    pdf: np.ndarray
+
+
+def wrapped_gaussian_pdf(weights: np.ndarray, means_deg: Sequence[float] = EXPERT_ANGLES_DEG,
+                         sigma_deg: float = 45.0, n_bins: int = N_BINS) -> np.ndarray:
+    """Mixture of wrapped Gaussians on ``n_bins`` one-degree bins, rows normalised to sum 1.
+
+    Parameters
+    ----------
+    weights : (N, K) float
+        Non-negative mixture weights.
+    means_deg : (K,) float
+    sigma_deg : float
+
+    Returns
+    -------
+    pdf : (N, n_bins) float
+    """
+    basis = _wrapped_basis(np.asarray(means_deg, float), sigma_deg, n_bins)
+    pdf = np.asarray(weights, float) @ basis
+    return pdf / np.maximum(pdf.sum(axis=1, keepdims=True), 1e-300)
+
+
+def _wrapped_basis(means_deg: np.ndarray, sigma_deg: float, n_bins: int) -> np.ndarray:
+    """(K, n_bins) wrapped Gaussians (wraps -2..2 turns), each summing to 1 over the bins."""
+    theta = np.arange(n_bins) * (360.0 / n_bins)
+    d = theta[None, :] - means_deg[:, None]
+    g = sum(np.exp(-0.5 * ((d + 360.0 * k) / sigma_deg) ** 2) for k in range(-2, 3))
+    return g / g.sum(axis=1, keepdims=True)
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    z = z - z.max(axis=1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def angular_difference_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Absolute difference of angles in degrees, in [0, 180]."""
+    d = np.mod(np.asarray(a, float) - np.asarray(b, float), 360.0)
+    return np.minimum(d, 360.0 - d)
+
+
+class OrientationExperts:
+    """Four orientation experts with calibrated mixture weights and P(person).
+
+    Parameters
+    ----------
+    config : ExpertsModelConfig, optional
+        Window convention, HOG layout, training and calibration settings.
+
+    Attributes
+    ----------
+    coef_ : (M, D) float32
+        Linear SVM weights: the four experts (front, right, back, left), then the shared
+        person/background term when trained with one.
+    intercept_ : (M,) float32
+    person_coef_, person_intercept_ : (M,) float, float
+        Platt scaling of the SVM scores to P(person).
+    orient_coef_, orient_intercept_ : (4, 4) float, (4,) float
+        Multinomial Platt scaling of the four expert scores to the mixture weights.
+    metrics_ : dict
+        Training counts and bootstrapping history.
+    """
+
+    def __init__(self, config: ExpertsModelConfig | None = None) -> None:
+        self.config = config or ExpertsModelConfig()
+
+    # ----------------------------------------------------------------- features and scores
+    @property
+    def window(self) -> WindowConvention:
+        """The window convention of the model."""
+        return self.config.window
+
+    def _features(self) -> HogFeatures:
+        if getattr(self, "_hog", None) is None:
+            self._hog = HogFeatures(self.config.window, self.config.hog)
+        return self._hog
+
+    def _check_fitted(self) -> None:
+        if getattr(self, "coef_", None) is None:
+            raise NotFittedError("these orientation experts are not trained: call fit() or "
+                                 "OrientationExperts.load(path)")
+
+    def prepare(self, windows: Sequence[np.ndarray] | np.ndarray, strict: bool = False,
+                names: Sequence[str] | None = None) -> np.ndarray:
+        """Input windows of any size -> model-size windows (see ``to_model_windows``)."""
+        if isinstance(windows, np.ndarray) and windows.ndim == 4 and \
+                windows.shape[1:3] == (self.window.height, self.window.width):
+            return windows
+        return to_model_windows(list(windows), self.window, strict, names)
+
+    def features(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+        """HOG of the windows: ``(N, D)`` float32."""
+        return self._features().compute(self.prepare(windows))
+
+    def svm_scores(self, features: np.ndarray) -> np.ndarray:
+        """Raw SVM decision values ``(N, M)`` of HOG features ``(N, D)``: one matrix product."""
+        self._check_fitted()
+        return features @ self.coef_.T + self.intercept_
+
+    def outputs_from_scores(self, scores: np.ndarray) -> ExpertsOutput:
+        """P(person), weights, pdf and ML orientation from SVM scores ``(N, M)``."""
+        person = 1.0 / (1.0 + np.exp(-(scores @ self.person_coef_ + self.person_intercept_)))
+        weights = _softmax(scores[:, :4] @ self.orient_coef_.T + self.orient_intercept_)
+        pdf = weights @ self._basis()
+        pdf /= pdf.sum(axis=1, keepdims=True)
+        return ExpertsOutput(person, pdf.argmax(axis=1).astype(float), weights, pdf)
+
+    def _basis(self) -> np.ndarray:
+        if getattr(self, "_basis_cache", None) is None:
+            self._basis_cache = _wrapped_basis(np.asarray(EXPERT_ANGLES_DEG), self.config.sigma_deg,
+                                               N_BINS)
+        return self._basis_cache
+
+    # ------------------------------------------------------------------------ public API
+    def predict(self, windows: Sequence[np.ndarray] | np.ndarray) -> ExpertsOutput:
+        """Everything about each window.
+
+        Parameters
+        ----------
+        windows : list of (H, W, 3) uint8 BGR, or (N, H, W, 3) uint8
+            1:2 windows in the model's convention, any size (INRIA 96×160 crops too).
+        """
+        self._check_fitted()
+        return self.outputs_from_scores(self.svm_scores(self.features(windows)))
+
+    def person_probability(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+        """P(person) of each window: ``(N,)`` float in [0, 1]."""
+        return self.predict(windows).person_probability
+
+    def orientation_pdf(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+        """Body-orientation pdf of each window: ``(N, 360)``, bin k = k degrees, rows sum 1."""
+        return self.predict(windows).pdf
+
+    def orientation_weights(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+        """Mixture weights ``(N, 4)`` of the front, right, back, left experts."""
+        return self.predict(windows).weights
+
+    # ------------------------------------------------------------------------- training
+    def fit(self, people: PersonWindows, negative_images: list[np.ndarray],
+            calib_people: PersonWindows, calib_negative_images: list[np.ndarray],
+            progress: StageProgress | None = None) -> OrientationExperts:
+        """Train the experts with bootstrapping, then calibrate them on held-out data.
+
+        Parameters
+        ----------
+        people : PersonWindows
+            Training people, model-size windows; ``angles_deg`` NaN where unknown (those
+            train only the shared term).
+        negative_images : list of (H, W, 3) uint8
+            Person-free training images (random windows, then hard negatives).
+        calib_people : PersonWindows
+            Held-out people for the calibrations (labelled ones fit the mixture weights).
+        calib_negative_images : list of (H, W, 3) uint8
+            Held-out person-free images for the P(person) calibration.
+        progress : callable, optional
+            ``progress(stage, done, total)``.
+
+        Returns
+        -------
+        self
+        """
+        cfg, tr = self.config, self.config.train
+        report = progress or (lambda stage, done, total: None)
+        rng = np.random.default_rng(cfg.seed)
+        labelled = ~np.isnan(people.angles_deg)
+        if labelled.sum() < 8 or len(people) < 8:
+            raise DataError(f"training needs orientation-labelled people: got {len(people)} "
+                            f"people, {int(labelled.sum())} labelled")
+        if not negative_images or not calib_negative_images:
+            raise DataError("training needs person-free images for training and calibration")
+        hog = self._features()
+        report("HOG of people", 0, 1)
+        x_people = hog.compute(people.windows)
+        report("HOG of people", 1, 1)
+        x_neg = hog.compute(sample_windows(negative_images, tr.random_negatives, cfg.window,
+                                           rng))
+        positives, extra_negatives = self._expert_targets(people.angles_deg)
+        history: list[int] = []
+        rounds = 0
+        self._fit_svms(x_people, x_neg, positives, extra_negatives,
+                       lambda d, t: report("SVMs, round 0", d, t))
+        while rounds < tr.max_rounds:
+            hard = mine_hard_negatives(
+                negative_images, hog, lambda f: self.svm_scores(f).max(axis=1),
+                tr.mine_threshold, tr.max_per_image, tr.stride, tr.scale_step,
+                lambda d, t, r=rounds: report(f"mining, round {r}", d, t))
+            history.append(len(hard))
+            if len(hard) == 0:
+                break
+            x_neg = np.vstack([x_neg, hog.compute(hard)])
+            rounds += 1
+            self._fit_svms(x_people, x_neg, positives, extra_negatives,
+                           lambda d, t, r=rounds: report(f"SVMs, round {r}", d, t))
+            # the false-positive rate has stopped falling: more rounds would not pay
+            if len(history) > 1 and history[-1] > (1 - tr.min_fp_drop) * history[-2]:
+                break
+        report("calibration", 0, 1)
+        calib = self._calibrate(calib_people, calib_negative_images, rng)
+        report("calibration", 1, 1)
+        self.metrics_ = {
+            "people": len(people), "labelled_people": int(labelled.sum()),
+            "expert_positives": [int(p.sum()) for p in positives],
+            "negatives": len(x_neg), "random_negatives": tr.random_negatives,
+            "bootstrap_rounds": rounds, "hard_negatives_per_round": history, **calib,
+        }
+        return self
+
+    def _expert_targets(self, angles: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per expert: which people are positives, and which are extra negatives."""
+        tr = self.config.train
+        labelled = ~np.isnan(angles)
+        positives, negatives = [], []
+        for mu in EXPERT_ANGLES_DEG:
+            d = np.where(labelled, angular_difference_deg(np.nan_to_num(angles), mu), 999.0)
+            reach = 1.0 if tr.diagonals == "drop" else 46.0
+            positives.append(d < reach)
+            negatives.append((d >= 89.0) & labelled if tr.others_as_negatives
+                             else np.zeros(len(angles), bool))
+        if tr.shared_term:
+            positives.append(np.ones(len(angles), bool))
+            negatives.append(np.zeros(len(angles), bool))
+        return positives, negatives
+
+    def _fit_svms(self, x_people: np.ndarray, x_neg: np.ndarray,
+                  positives: list[np.ndarray], extra_negatives: list[np.ndarray],
+                  progress: Callable[[int, int], None]) -> None:
+        tr = self.config.train
+        coefs, intercepts = [], []
+        for k, (pos, neg) in enumerate(zip(positives, extra_negatives, strict=True)):
+            x = np.vstack([x_people[pos], x_neg, x_people[neg]])
+            y = np.r_[np.ones(int(pos.sum())), np.zeros(len(x_neg) + int(neg.sum()))]
+            svm = LinearSVC(C=tr.C, random_state=self.config.seed, max_iter=tr.max_iter,
+                            dual=True).fit(x, y)
+            coefs.append(svm.coef_.ravel())
+            intercepts.append(svm.intercept_[0])
+            progress(k + 1, len(positives))
+        self.coef_ = np.asarray(coefs, np.float32)
+        self.intercept_ = np.asarray(intercepts, np.float32)
+
+    def _calibrate(self, people: PersonWindows, negative_images: list[np.ndarray],
+                   rng: np.random.Generator) -> dict[str, float | int]:
+        cfg = self.config
+        hog = self._features()
+        s_pos = self.svm_scores(hog.compute(people.windows))
+        negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
+        hard = mine_hard_negatives(negative_images, hog,
+                                   lambda f: self.svm_scores(f).max(axis=1),
+                                   cfg.calibration.mine_threshold, cfg.train.max_per_image,
+                                   cfg.train.stride, cfg.train.scale_step)
+        s_neg = self.svm_scores(hog.compute(np.concatenate([negs, hard])))
+        person = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
+        person.fit(np.vstack([s_pos, s_neg]), np.r_[np.ones(len(s_pos)), np.zeros(len(s_neg))])
+        self.person_coef_ = person.coef_.ravel().astype(float)
+        self.person_intercept_ = float(person.intercept_[0])
+        angles = people.angles_deg
+        cardinal = ~np.isnan(angles) & (np.mod(np.nan_to_num(angles), 90.0) == 0)
+        labels = np.round(angles[cardinal] / 90.0).astype(int) % 4
+        if len(np.unique(labels)) < 4:
+            raise DataError("the calibration people lack one of the four orientations "
+                            "(0, 90, 180, 270°): use more labelled people")
+        orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
+        orient.fit(s_pos[cardinal, :4], labels)
+        self.orient_coef_ = orient.coef_.astype(float)
+        self.orient_intercept_ = orient.intercept_.astype(float)
+        return {"calibration_people": len(people), "calibration_labelled": int(cardinal.sum()),
+                "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
+
+    # ------------------------------------------------------------------------ artefact
+    def to_artefact(self, provenance: dict | None = None, metrics: dict | None = None,
+                    config: dict | None = None) -> Artefact:
+        """The trained model as an :class:`Artefact` (weights, convention, HOG, calibration)."""
+        self._check_fitted()
+        cfg = self.config
+        arrays = {"svm/coef": self.coef_, "svm/intercept": self.intercept_,
+                  "calibration/person_coef": self.person_coef_,
+                  "calibration/person_intercept": np.asarray([self.person_intercept_]),
+                  "calibration/orient_coef": self.orient_coef_,
+                  "calibration/orient_intercept": self.orient_intercept_,
+                  "experts/angles_deg": np.asarray(EXPERT_ANGLES_DEG),
+                  "experts/names": np.asarray(EXPERT_NAMES, dtype=object)}
+        units = {"svm/coef": "1/HOG unit", "experts/angles_deg": "deg"}
+        attrs = {"window_width": cfg.window.width, "window_height": cfg.window.height,
+                 "window_person_fraction": cfg.window.person_fraction,
+                 "window_aspect_tolerance": cfg.window.aspect_tolerance,
+                 "hog_block": cfg.hog.block, "hog_stride": cfg.hog.stride,
+                 "hog_cell": cfg.hog.cell, "hog_nbins": cfg.hog.nbins,
+                 "sigma_deg": cfg.sigma_deg, "seed": cfg.seed,
+                 "shared_term": bool(cfg.train.shared_term)}
+        return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
+                        arrays=arrays, units=units, attrs=attrs, config=config or {},
+                        provenance=provenance or {},
+                        metrics={**getattr(self, "metrics_", {}), **(metrics or {})})
+
+    def save(self, path: Path, force: bool = False, provenance: dict | None = None,
+             metrics: dict | None = None, config: dict | None = None) -> None:
+        """Write the model as an ``orientation-experts`` HDF5 artefact (atomic)."""
+        write_artefact(Path(path), self.to_artefact(provenance, metrics, config), force)
+
+    @classmethod
+    def load(cls, path: Path | str) -> OrientationExperts:
+        """Read an ``orientation-experts`` artefact (``"default"``: the shipped model).
+
+        Raises
+        ------
+        ArtefactError
+            Missing, foreign or newer file, or missing arrays.
+        """
+        if str(path) == "default":
+            path = default_experts_path()
+        path = Path(path)
+        art = read_artefact(path, EXPERTS_FORMAT, EXPERTS_FORMAT_VERSION, hint=_FIX)
+        try:
+            a, arr = art.attrs, art.arrays
+            window = WindowConvention(int(a["window_width"]), int(a["window_height"]),
+                                      float(a["window_person_fraction"]),
+                                      float(a["window_aspect_tolerance"]))
+            hog = HogParams(int(a["hog_block"]), int(a["hog_stride"]), int(a["hog_cell"]),
+                            int(a["hog_nbins"]))
+            model = cls(ExpertsModelConfig(window=window, hog=hog,
+                                           sigma_deg=float(a["sigma_deg"]),
+                                           seed=int(a["seed"])))
+            model.coef_ = np.asarray(arr["svm/coef"], np.float32)
+            model.intercept_ = np.asarray(arr["svm/intercept"], np.float32)
+            model.person_coef_ = np.asarray(arr["calibration/person_coef"], float)
+            model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
+            model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)
+            model.orient_intercept_ = np.asarray(arr["calibration/orient_intercept"], float)
+        except (KeyError, ConfigError) as exc:
+            raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
+                                f"({exc}): {_FIX}") from None
+        if model.coef_.shape[1] != model._features().n_features:
+            raise ArtefactError(f"{path}: SVM weights have {model.coef_.shape[1]} dims, the HOG "
+                                f"layout gives {model._features().n_features}: {_FIX}")
+        model.metrics_ = dict(art.metrics)
+        model.provenance_ = dict(art.provenance)
+        return model
+
+
+def default_experts_path() -> Path:
+    """Where the shipped default experts artefact lives."""
+    return Path(__file__).resolve().parent.parent / "resources" / "models" / "experts-default.h5"

@@ -75,7 +75,7 @@ class TrainSection:
         LinearSVC iterations.
     """
 
-    C: float = 0.01
+    C: float = 0.1
     random_negatives: int = 12000
     max_rounds: int = 4
     min_fp_drop: float = 0.1
@@ -107,11 +107,15 @@ class CalibrationSection:
         so the person calibration sees the tail the detector meets.
     C : float
         Inverse regularisation of the (multinomial) logistic Platt scalings.
+    balanced : bool
+        Weigh the four orientations equally in the mixture-weight calibration (the labelled
+        people face the camera twice as often as away from it).
     """
 
     random_negatives: int = 10000
     mine_threshold: float = -1.0
     C: float = 1.0
+    balanced: bool = True
 
 
 @dataclass(frozen=True)
@@ -406,7 +410,9 @@ class OrientationExperts:
         if len(np.unique(labels)) < 4:
             raise DataError("the calibration people lack one of the four orientations "
                             "(0, 90, 180, 270°): use more labelled people")
-        orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
+        orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000,
+                                    class_weight="balanced" if cfg.calibration.balanced
+                                    else None)
         orient.fit(s_pos[cardinal, :4], labels)
         self.orient_coef_ = orient.coef_.astype(float)
         self.orient_intercept_ = orient.intercept_.astype(float)

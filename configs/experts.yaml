@@ -1,0 +1,43 @@
+# Defaults of `frog train-experts` (override with --config FILE or --set section.key=value).
+data:
+  root: ''                    # '' = $FROG_SHARED_DATA/peds, else ../shared/data/peds
+  inria: inria-pos            # 96x160 INRIA crops (64x128 window + 16 px border)
+  viper: viper-orientation    # tight 48x128 crops + labels.csv (orientation_deg)
+  negatives: negatives        # person-free images
+split:                        # by source image / person / negative image, never mixed
+  val_fraction: 0.2           # validation people (reported only)
+  calib_fraction: 0.15        # held-out people for the Platt scalings
+  neg_val_fraction: 0.25      # validation negative images
+  neg_calib_fraction: 0.15    # calibration negative images
+  val_negatives: 50000        # random validation windows (FPPW denominator)
+  seed: 0
+window:                       # the window convention, stored in the artefact
+  width: 48
+  height: 96
+  person_fraction: 0.75       # person height / window height (INRIA 64x128)
+  aspect_tolerance: 0.08      # |w/h - 1/2| <= 1/2 * this counts as 1:2
+hog:                          # OpenCV HOGDescriptor on the window (Daimler layout: 1980 dims)
+  block: 16
+  stride: 8
+  cell: 8
+  nbins: 9
+train:
+  C: 0.1                      # LinearSVC regularisation
+  random_negatives: 12000     # random multi-scale background windows
+  max_rounds: 4               # bootstrapping rounds at most ...
+  min_fp_drop: 0.1            # ... stopping when the mined false positives fall by less
+  mine_threshold: -1.0        # SVM margin of a hard negative
+  max_per_image: 300          # hard negatives per image and round
+  stride: 8                   # dense scan step (px) ...
+  scale_step: 1.2             # ... and pyramid factor
+  diagonals: drop             # 45/135/225/315 people: drop | both (positives of both neighbours)
+  others_as_negatives: true   # people facing >= 90 deg away are negatives of an expert
+  shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
+  max_iter: 3000
+calibration:                  # Platt scalings on held-out people and images
+  random_negatives: 10000
+  mine_threshold: -1.0        # hard calibration negatives added at this margin
+  C: 1.0
+  balanced: true              # orientations weighted equally in the mixture-weight fit
+sigma_deg: 45.0               # wrapped Gaussian width of each expert in the pdf
+seed: 0

@@ -1,0 +1,214 @@
+"""Orientation experts: window convention, pdf, Platt scaling, training on generated people,
+artefact round trip, metrics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from frogcli.config import config_to_dict, default_config_path
+from frogcli.errors import ArtefactError, DataError, NotFittedError
+from frogcli.evaluation.detection import daimler_scores, miss_rate_curve
+from frogcli.evaluation.orientation import orientation_scores
+from frogcli.features.hog import (
+    HogFeatures,
+    HogParams,
+    WindowConvention,
+    inria_crop_to_window,
+    tight_crop_to_window,
+    to_model_window,
+)
+from frogcli.features.windows import dense_hog, pyramid, sample_windows
+from frogcli.models.calibration import platt_apply, platt_fit
+from frogcli.models.experts import (
+    CalibrationSection,
+    ExpertsModelConfig,
+    OrientationExperts,
+    TrainSection,
+    wrapped_gaussian_pdf,
+)
+from frogcli.pipelines.train_experts import ExpertsConfig
+from frogcli.synth.people import clutter_images, person_windows
+
+TINY = ExpertsModelConfig(train=TrainSection(C=0.1, random_negatives=600, max_rounds=1),
+                          calibration=CalibrationSection(random_negatives=400))
+
+
+@pytest.fixture(scope="module")
+def tiny_model() -> OrientationExperts:
+    return OrientationExperts(TINY).fit(person_windows(30, 0), clutter_images(6, 1),
+                                        person_windows(12, 2), clutter_images(3, 3))
+
+
+def test_shipped_yaml_equals_dataclass_defaults() -> None:
+    shipped = yaml.safe_load(default_config_path("experts").read_text())
+    assert shipped == config_to_dict(ExpertsConfig())
+
+
+# ------------------------------------------------------------------ window convention
+def test_inria_crop_gives_central_window() -> None:
+    crop = np.zeros((160, 96, 3), np.uint8)
+    crop[16:144, 16:80] = 200
+    window = inria_crop_to_window(crop)
+    assert window.shape == (128, 64, 3)
+    assert window.min() == 200
+
+
+def test_tight_crop_padded_to_three_quarters() -> None:
+    tight = np.full((128, 48, 3), 50, np.uint8)
+    window = tight_crop_to_window(tight, 0.75)
+    h, w = window.shape[:2]
+    assert h == 2 * w
+    assert abs(128 / h - 0.75) < 0.02
+    assert abs(window.shape[0] - 171) <= 1
+
+
+def test_to_model_window_any_size_and_strict() -> None:
+    conv = WindowConvention()
+    rng = np.random.default_rng(0)
+    big = rng.integers(0, 255, (400, 200, 3), dtype=np.uint8)
+    assert to_model_window(big, conv).shape == (96, 48, 3)
+    inria = rng.integers(0, 255, (160, 96, 3), dtype=np.uint8)
+    np.testing.assert_array_equal(to_model_window(inria, conv, strict=True),
+                                  to_model_window(inria[16:144, 16:80], conv))
+    square = rng.integers(0, 255, (100, 100, 3), dtype=np.uint8)
+    with pytest.raises(DataError, match=r"sq\.png is 100x100, not a 1:2 window"):
+        to_model_window(square, conv, strict=True, name="sq.png")
+    assert to_model_window(square, conv).shape == (96, 48, 3)
+
+
+def test_dense_hog_matches_window_hog() -> None:
+    conv = WindowConvention()
+    hog = HogFeatures(conv, HogParams())
+    image = clutter_images(1, 0)[0]
+    level = next(pyramid(image, conv))
+    dense = dense_hog(level, hog)
+    x, y = level.origins[7]
+    single = hog.compute([np.ascontiguousarray(image[y:y + 96, x:x + 48])])[0]
+    # same window; only gradients on the window border differ (neighbours outside)
+    assert np.corrcoef(dense[7], single)[0, 1] > 0.98
+    assert np.corrcoef(dense[8], single)[0, 1] < np.corrcoef(dense[7], single)[0, 1]
+
+
+# ------------------------------------------------------------------ pdf and calibration
+def test_pdf_sums_to_one_and_peaks_at_dominant_expert() -> None:
+    for k, angle in enumerate((0, 90, 180, 270)):
+        w = np.full((1, 4), 0.02)
+        w[0, k] = 0.94
+        pdf = wrapped_gaussian_pdf(w)
+        assert pdf.shape == (1, 360)
+        assert pdf.sum() == pytest.approx(1.0, abs=1e-12)
+        assert int(pdf.argmax()) == angle
+    half = wrapped_gaussian_pdf(np.array([[0.5, 0.5, 0.0, 0.0]]))
+    assert int(half.argmax()) == 45
+
+
+def test_platt_recovers_known_sigmoid() -> None:
+    rng = np.random.default_rng(0)
+    scores = rng.normal(0, 2, 20000)
+    a_true, b_true = -1.5, 0.4
+    labels = rng.random(scores.size) < platt_apply(scores, a_true, b_true)
+    a, b = platt_fit(scores, labels)
+    assert a == pytest.approx(a_true, abs=0.08)
+    assert b == pytest.approx(b_true, abs=0.08)
+    with pytest.raises(DataError, match="both classes"):
+        platt_fit(scores, np.zeros(scores.size, bool))
+
+
+def test_miss_rate_curve_on_known_scores() -> None:
+    neg = np.arange(1000, dtype=float)            # 0..999
+    pos = np.array([998.5, 995.5, 990.5, 500.0])  # above 1, 4, 9 and 499 negatives
+    curve = miss_rate_curve(pos, neg)
+    assert curve.miss_at(1e-3) == pytest.approx(0.75)   # only the first one at <= 1 FP
+    assert curve.miss_at(1e-2) == pytest.approx(0.25)   # 9 FP allowed -> three found
+    assert 0 < curve.auc() < 1
+
+
+def test_orientation_scores() -> None:
+    true = np.array([0, 90, 180, 270, 45])
+    pred = np.array([10, 90, 0, 270, 90])
+    s = orientation_scores(pred, true)
+    assert s.mae_deg == pytest.approx((10 + 0 + 180 + 0 + 45) / 5)
+    assert s.accuracy4 == pytest.approx(3 / 4)
+    assert s.accuracy8 == pytest.approx(3 / 5)
+    assert s.confusion8.sum() == 5
+
+
+def test_daimler_bias_is_added() -> None:
+    x = np.zeros((1, 1980), np.float32)
+    import cv2
+
+    assert daimler_scores(x)[0] == pytest.approx(
+        float(np.ravel(cv2.HOGDescriptor_getDaimlerPeopleDetector())[-1]))
+
+
+# ------------------------------------------------------------------ training
+def test_tiny_model_separates_people_from_clutter(tiny_model: OrientationExperts) -> None:
+    test_people = person_windows(15, 4)
+    negs = sample_windows(clutter_images(3, 5), 300, tiny_model.window,
+                          np.random.default_rng(6))
+    p_pos = tiny_model.person_probability(list(test_people.windows))
+    p_neg = tiny_model.person_probability(negs)
+    assert np.mean(p_pos > 0.5) > 0.9
+    assert np.mean(p_neg > 0.5) < 0.05
+
+
+def test_tiny_model_reads_orientation(tiny_model: OrientationExperts) -> None:
+    test_people = person_windows(15, 4)
+    out = tiny_model.predict(test_people.windows)
+    scores = orientation_scores(out.orientation_deg, test_people.angles_deg)
+    assert scores.accuracy4 > 0.75
+    pdf = tiny_model.orientation_pdf(test_people.windows)
+    assert pdf.shape == (60, 360)
+    np.testing.assert_allclose(pdf.sum(axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(out.weights.sum(axis=1), 1.0, atol=1e-9)
+
+
+def test_same_seed_same_weights(tiny_model: OrientationExperts) -> None:
+    again = OrientationExperts(TINY).fit(person_windows(30, 0), clutter_images(6, 1),
+                                         person_windows(12, 2), clutter_images(3, 3))
+    np.testing.assert_array_equal(again.coef_, tiny_model.coef_)
+    np.testing.assert_array_equal(again.orient_coef_, tiny_model.orient_coef_)
+
+
+def test_unfitted_model_says_so() -> None:
+    with pytest.raises(NotFittedError, match="not trained"):
+        OrientationExperts().person_probability([np.zeros((96, 48, 3), np.uint8)])
+
+
+# ------------------------------------------------------------------ artefact
+def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> None:
+    path = tmp_path / "experts.h5"
+    tiny_model.save(path, provenance={"data": "synthetic"})
+    loaded = OrientationExperts.load(path)
+    windows = person_windows(3, 9).windows
+    np.testing.assert_allclose(loaded.orientation_pdf(windows),
+                               tiny_model.orientation_pdf(windows), atol=1e-12)
+    np.testing.assert_allclose(loaded.person_probability(windows),
+                               tiny_model.person_probability(windows), atol=1e-12)
+    assert loaded.window == tiny_model.window
+    assert loaded.config.hog == tiny_model.config.hog
+    assert loaded.metrics_["bootstrap_rounds"] == 1
+    with h5py.File(path) as h5:
+        assert h5.attrs["frog_format"] == "orientation-experts"
+        assert h5.attrs["window_person_fraction"] == 0.75
+
+
+def test_load_rejects_other_format(tmp_path: Path) -> None:
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as h5:
+        h5.attrs["frog_format"] = "stereo-rig"
+        h5.attrs["frog_format_version"] = 1
+    with pytest.raises(ArtefactError, match="is a 'stereo-rig' artefact, expected "
+                                            "'orientation-experts'"):
+        OrientationExperts.load(path)
+
+
+def test_default_model_ships_and_loads() -> None:
+    model = OrientationExperts.load("default")
+    assert model.coef_.shape == (5, 1980)
+    assert model.provenance_["fit_viper"] > 0

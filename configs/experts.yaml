@@ -31,7 +31,7 @@ train:
   stride: 8                   # dense scan step (px) ...
   scale_step: 1.2             # ... and pyramid factor
   diagonals: drop             # 45/135/225/315 people: drop | both (positives of both neighbours)
-  others_as_negatives: true   # people facing >= 90 deg away are negatives of an expert
+  others_weight: 1.0          # people facing >= 90 deg away: negatives of an expert, this weight
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
   max_iter: 3000
 calibration:                  # Platt scalings on held-out people and images
@@ -39,5 +39,6 @@ calibration:                  # Platt scalings on held-out people and images
   mine_threshold: -1.0        # hard calibration negatives added at this margin
   C: 1.0
   balanced: true              # orientations weighted equally in the mixture-weight fit
+  diagonals: drop             # diagonal people: drop | soft (targets 1/2, 1/2 of both neighbours)
 sigma_deg: 45.0               # wrapped Gaussian width of each expert in the pdf
 seed: 0

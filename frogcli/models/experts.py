@@ -66,9 +66,10 @@ class TrainSection:
     diagonals : {"drop", "both"}
         Diagonal people (45°, 135°, ...): left out of the experts, or positives of both
         neighbouring experts.
-    others_as_negatives : bool
-        People facing at least 90° away from an expert are negatives of that expert, which
-        makes the expert scores tell orientations apart.
+    others_weight : float
+        People facing at least 90° away from an expert are negatives of that expert with
+        this sample weight (background windows weigh 1; 0: background only), which makes
+        the expert scores tell orientations apart.
     shared_term : bool
         A fifth SVM of all people (INRIA included) against background enters P(person).
     max_iter : int
@@ -84,7 +85,7 @@ class TrainSection:
     stride: int = 8
     scale_step: float = 1.2
     diagonals: Literal["drop", "both"] = "drop"
-    others_as_negatives: bool = True
+    others_weight: float = 1.0
     shared_term: bool = True
     max_iter: int = 3000
 
@@ -110,12 +111,16 @@ class CalibrationSection:
     balanced : bool
         Weigh the four orientations equally in the mixture-weight calibration (the labelled
         people face the camera twice as often as away from it).
+    diagonals : {"soft", "drop"}
+        Diagonal people in the mixture-weight fit: targets (1/2, 1/2) of the two neighbouring
+        experts, or left out.
     """
 
     random_negatives: int = 10000
     mine_threshold: float = -1.0
     C: float = 1.0
     balanced: bool = True
+    diagonals: Literal["soft", "drop"] = "drop"
 
 
 @dataclass(frozen=True)
@@ -366,7 +371,7 @@ class OrientationExperts:
             d = np.where(labelled, angular_difference_deg(np.nan_to_num(angles), mu), 999.0)
             reach = 1.0 if tr.diagonals == "drop" else 46.0
             positives.append(d < reach)
-            negatives.append((d >= 89.0) & labelled if tr.others_as_negatives
+            negatives.append((d >= 89.0) & labelled if tr.others_weight > 0
                              else np.zeros(len(angles), bool))
         if tr.shared_term:
             positives.append(np.ones(len(angles), bool))
@@ -381,8 +386,10 @@ class OrientationExperts:
         for k, (pos, neg) in enumerate(zip(positives, extra_negatives, strict=True)):
             x = np.vstack([x_people[pos], x_neg, x_people[neg]])
             y = np.r_[np.ones(int(pos.sum())), np.zeros(len(x_neg) + int(neg.sum()))]
+            weight = np.r_[np.ones(int(pos.sum()) + len(x_neg)),
+                           np.full(int(neg.sum()), tr.others_weight)]
             svm = LinearSVC(C=tr.C, random_state=self.config.seed, max_iter=tr.max_iter,
-                            dual=True).fit(x, y)
+                            dual=True).fit(x, y, sample_weight=weight)
             coefs.append(svm.coef_.ravel())
             intercepts.append(svm.intercept_[0])
             progress(k + 1, len(positives))
@@ -404,19 +411,19 @@ class OrientationExperts:
         person.fit(np.vstack([s_pos, s_neg]), np.r_[np.ones(len(s_pos)), np.zeros(len(s_neg))])
         self.person_coef_ = person.coef_.ravel().astype(float)
         self.person_intercept_ = float(person.intercept_[0])
-        angles = people.angles_deg
-        cardinal = ~np.isnan(angles) & (np.mod(np.nan_to_num(angles), 90.0) == 0)
-        labels = np.round(angles[cardinal] / 90.0).astype(int) % 4
+        rows, labels, weights = _orientation_targets(people.angles_deg,
+                                                     cfg.calibration.diagonals == "soft")
         if len(np.unique(labels)) < 4:
             raise DataError("the calibration people lack one of the four orientations "
                             "(0, 90, 180, 270°): use more labelled people")
-        orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000,
-                                    class_weight="balanced" if cfg.calibration.balanced
-                                    else None)
-        orient.fit(s_pos[cardinal, :4], labels)
+        if cfg.calibration.balanced:
+            totals = np.bincount(labels, weights=weights, minlength=4)
+            weights = weights * (totals.sum() / (4 * totals[labels]))
+        orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
+        orient.fit(s_pos[rows, :4], labels, sample_weight=weights)
         self.orient_coef_ = orient.coef_.astype(float)
         self.orient_intercept_ = orient.intercept_.astype(float)
-        return {"calibration_people": len(people), "calibration_labelled": int(cardinal.sum()),
+        return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
                 "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
 
     # ------------------------------------------------------------------------ artefact
@@ -461,6 +468,9 @@ class OrientationExperts:
         """
         if str(path) == "default":
             path = default_experts_path()
+            if not path.is_file():
+                raise ArtefactError(f"the default experts model {path} is not built: run make "
+                                    f"models (frog train-experts -o {path})")
         path = Path(path)
         art = read_artefact(path, EXPERTS_FORMAT, EXPERTS_FORMAT_VERSION, hint=_FIX)
         try:
@@ -488,6 +498,33 @@ class OrientationExperts:
         model.metrics_ = dict(art.metrics)
         model.provenance_ = dict(art.provenance)
         return model
+
+
+def _orientation_targets(angles_deg: np.ndarray, soft_diagonals: bool
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, expert labels (0..3) and sample weights for the mixture-weight calibration.
+
+    A cardinal person (0/90/180/270°) is one row of its expert with weight 1; a diagonal one
+    (45°, ...) is, with ``soft_diagonals``, two rows (both neighbouring experts) of weight 1/2:
+    the cross-entropy with the target (1/2, 1/2), so a diagonal's weights come out balanced and
+    the pdf peaks between the two experts. Unlabelled people are left out.
+    """
+    rows, labels, weights = [], [], []
+    for i, angle in enumerate(np.asarray(angles_deg, float)):
+        if np.isnan(angle):
+            continue
+        q = np.mod(angle, 360.0) / 90.0
+        low = int(np.floor(q + 1e-9)) % 4
+        frac = q - np.floor(q + 1e-9)
+        if abs(frac) < 1e-6:
+            rows.append(i)
+            labels.append(low)
+            weights.append(1.0)
+        elif soft_diagonals:
+            rows += [i, i]
+            labels += [low, (low + 1) % 4]
+            weights += [1.0 - frac, frac]
+    return np.asarray(rows, int), np.asarray(labels, int), np.asarray(weights, float)
 
 
 def default_experts_path() -> Path:

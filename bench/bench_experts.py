@@ -1,0 +1,130 @@
+"""Benchmark of the orientation experts against OpenCV's Daimler detector, same run.
+
+1. Speed, one core, batch of 10,000 48×96 windows: HOG + four experts (+ the shared term,
+   calibration, pdf) vs OpenCV's Daimler HOG + its linear SVM; ms/window and the ratio.
+2. Accuracy on the validation split of ``configs/experts.yaml`` (by person / source image /
+   negative image, the split the model never saw): miss rate at FPPW 1e-3 / 1e-2 of the
+   experts, of OpenCV's Daimler detector, and of a plain HOG + one linear SVM trained on the
+   same fit data without bootstrapping; orientation MAE and 4-/8-class accuracy of the experts
+   and of a plain HOG + 8-class logistic regression.
+
+Usage: python bench/bench_experts.py [--experts PATH] [--skip-accuracy]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from sklearn.linear_model import LogisticRegression  # noqa: E402
+from sklearn.svm import LinearSVC  # noqa: E402
+
+from frogcli.evaluation.detection import daimler_scores, miss_rate_curve  # noqa: E402
+from frogcli.evaluation.orientation import orientation_scores  # noqa: E402
+from frogcli.features.hog import HogFeatures, HogParams  # noqa: E402
+from frogcli.features.windows import sample_windows  # noqa: E402
+from frogcli.io.peds import read_negative_images  # noqa: E402
+from frogcli.models.experts import OrientationExperts  # noqa: E402
+from frogcli.pipelines.train_experts import ExpertsConfig, load_experts_data  # noqa: E402
+
+
+def _best_of(fn, repeats: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def bench_speed(model: OrientationExperts, images: list[np.ndarray], n: int = 10000) -> dict:
+    """Seconds per window of the experts and of OpenCV Daimler on the same batch."""
+    cv2.setNumThreads(1)
+    windows = sample_windows(images, n, model.window, np.random.default_rng(0))
+    daimler_hog = cv2.HOGDescriptor((48, 96), (16, 16), (8, 8), (8, 8), 9)
+    daimler_w = np.asarray(cv2.HOGDescriptor_getDaimlerPeopleDetector(), np.float32).ravel()
+
+    def daimler() -> np.ndarray:
+        x = np.stack([daimler_hog.compute(w).ravel() for w in windows])
+        return x @ daimler_w[:-1] + daimler_w[-1]
+
+    def experts() -> np.ndarray:
+        return model.predict(windows).person_probability
+
+    t_daimler = _best_of(daimler)
+    t_experts = _best_of(experts)
+    return {"windows": n, "experts_ms_per_window": 1e3 * t_experts / n,
+            "daimler_ms_per_window": 1e3 * t_daimler / n, "ratio_experts_to_daimler":
+            t_experts / t_daimler}
+
+
+def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
+    """Validation numbers of the experts and the three peers on the same windows."""
+    data = load_experts_data(config)
+    rng = np.random.default_rng(config.split.seed + 1)
+    negs = sample_windows(data.val_negatives, config.split.val_negatives, model.window, rng)
+    hog = HogFeatures(model.window, HogParams())
+    x_val_pos, x_val_neg = hog.compute(data.val.windows), hog.compute(negs)
+    out_pos = model.outputs_from_scores(model.svm_scores(x_val_pos))
+    out_neg = model.outputs_from_scores(model.svm_scores(x_val_neg))
+    result = {}
+    ours = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)
+    peer = miss_rate_curve(daimler_scores(x_val_pos), daimler_scores(x_val_neg))
+    result["experts"] = {"miss_1e-3": ours.miss_at(1e-3), "miss_1e-2": ours.miss_at(1e-2),
+                         "auc": ours.auc()}
+    result["opencv_daimler"] = {"miss_1e-3": peer.miss_at(1e-3), "miss_1e-2": peer.miss_at(1e-2),
+                                "auc": peer.auc()}
+    # plain HOG + one linear SVM: the fit people against random fit negatives, no bootstrap
+    x_fit = hog.compute(data.fit.windows)
+    x_rand = hog.compute(sample_windows(data.fit_negatives, config.train.random_negatives,
+                                        model.window, np.random.default_rng(config.seed)))
+    svm = LinearSVC(C=config.train.C, random_state=config.seed, max_iter=3000).fit(
+        np.vstack([x_fit, x_rand]), np.r_[np.ones(len(x_fit)), np.zeros(len(x_rand))])
+    plain = miss_rate_curve(svm.decision_function(x_val_pos), svm.decision_function(x_val_neg))
+    result["plain_hog_svm"] = {"miss_1e-3": plain.miss_at(1e-3), "miss_1e-2": plain.miss_at(1e-2),
+                               "auc": plain.auc()}
+    labelled = ~np.isnan(data.val.angles_deg)
+    result["experts"].update(orientation_scores(out_pos.orientation_deg[labelled],
+                                                data.val.angles_deg[labelled]).to_dict())
+    # plain HOG + 8-class logistic regression on the fit + calibration orientation labels
+    train = np.concatenate([data.fit.angles_deg, data.calib.angles_deg])
+    x_train = np.vstack([x_fit, hog.compute(data.calib.windows)])
+    keep = ~np.isnan(train)
+    logreg = LogisticRegression(C=1.0, max_iter=5000).fit(
+        x_train[keep], np.round(train[keep] / 45.0).astype(int) % 8)
+    pred = 45.0 * logreg.predict(x_val_pos[labelled])
+    result["plain_hog_logreg8"] = orientation_scores(pred, data.val.angles_deg[labelled]).to_dict()
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--experts", default="default")
+    parser.add_argument("--skip-accuracy", action="store_true")
+    args = parser.parse_args()
+    model = OrientationExperts.load(args.experts)
+    config = ExpertsConfig()
+    images, _ = read_negative_images(config.data.folder("negatives"))
+    report = {"speed": bench_speed(model, images)}
+    s = report["speed"]
+    print(f"speed, 1 core, batch {s['windows']}: experts "
+          f"{s['experts_ms_per_window']:.4f} ms/window, OpenCV Daimler "
+          f"{s['daimler_ms_per_window']:.4f} ms/window, ratio "
+          f"{s['ratio_experts_to_daimler']:.2f}", flush=True)
+    if not args.skip_accuracy:
+        report["accuracy"] = bench_accuracy(model, config)
+        for name, numbers in report["accuracy"].items():
+            print(name + ": " + ", ".join(f"{k} {v:.4g}" for k, v in numbers.items()), flush=True)
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

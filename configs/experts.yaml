@@ -33,6 +33,8 @@ train:
   diagonals: drop             # 45/135/225/315 people: drop | both (positives of both neighbours)
   others_weight: 1.0          # people facing >= 90 deg away: negatives of an expert, this weight
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
+  orientation_term: false     # a 4-class linear orientation model on HOG, into the weights
+  orientation_C: 0.3
   max_iter: 3000
 calibration:                  # Platt scalings on held-out people and images
   random_negatives: 10000

@@ -72,6 +72,12 @@ class TrainSection:
         the expert scores tell orientations apart.
     shared_term : bool
         A fifth SVM of all people (INRIA included) against background enters P(person).
+    orientation_term : bool
+        A 4-class linear orientation model on HOG (multinomial logistic, orientations
+        balanced, diagonals as half targets of both neighbours) whose four scores enter the
+        mixture-weight calibration next to the expert scores.
+    orientation_C : float
+        Its inverse regularisation.
     max_iter : int
         LinearSVC iterations.
     """
@@ -87,6 +93,8 @@ class TrainSection:
     diagonals: Literal["drop", "both"] = "drop"
     others_weight: float = 1.0
     shared_term: bool = True
+    orientation_term: bool = False
+    orientation_C: float = 0.3
     max_iter: int = 3000
 
     def __post_init__(self) -> None:
@@ -207,13 +215,16 @@ class OrientationExperts:
     Attributes
     ----------
     coef_ : (M, D) float32
-        Linear SVM weights: the four experts (front, right, back, left), then the shared
-        person/background term when trained with one.
+        Linear weights: the four expert SVMs (front, right, back, left), the shared
+        person/background SVM when trained with one (``n_svm_`` rows in all), then the four
+        rows of the orientation term when trained with one.
     intercept_ : (M,) float32
-    person_coef_, person_intercept_ : (M,) float, float
+    person_coef_, person_intercept_ : (n_svm_,) float, float
         Platt scaling of the SVM scores to P(person).
-    orient_coef_, orient_intercept_ : (4, 4) float, (4,) float
-        Multinomial Platt scaling of the four expert scores to the mixture weights.
+    orient_rows_ : (K,) int
+        Rows of the scores that enter the mixture weights (the experts, the orientation term).
+    orient_coef_, orient_intercept_ : (4, K) float, (4,) float
+        Multinomial Platt scaling of those scores to the mixture weights.
     metrics_ : dict
         Training counts and bootstrapping history.
     """
@@ -254,10 +265,16 @@ class OrientationExperts:
         self._check_fitted()
         return features @ self.coef_.T + self.intercept_
 
+    def person_margin(self, scores: np.ndarray) -> np.ndarray:
+        """The largest person/background SVM score of each row of ``scores`` (N, M)."""
+        return scores[:, :self.n_svm_].max(axis=1)
+
     def outputs_from_scores(self, scores: np.ndarray) -> ExpertsOutput:
         """P(person), weights, pdf and ML orientation from SVM scores ``(N, M)``."""
-        person = 1.0 / (1.0 + np.exp(-(scores @ self.person_coef_ + self.person_intercept_)))
-        weights = _softmax(scores[:, :4] @ self.orient_coef_.T + self.orient_intercept_)
+        logit = scores[:, :self.n_svm_] @ self.person_coef_ + self.person_intercept_
+        person = 1.0 / (1.0 + np.exp(-logit))
+        weights = _softmax(scores[:, self.orient_rows_] @ self.orient_coef_.T
+                           + self.orient_intercept_)
         pdf = weights @ self._basis()
         pdf /= pdf.sum(axis=1, keepdims=True)
         return ExpertsOutput(person, pdf.argmax(axis=1).astype(float), weights, pdf)
@@ -338,7 +355,7 @@ class OrientationExperts:
                        lambda d, t: report("SVMs, round 0", d, t))
         while rounds < tr.max_rounds:
             hard = mine_hard_negatives(
-                negative_images, hog, lambda f: self.svm_scores(f).max(axis=1),
+                negative_images, hog, lambda f: self.person_margin(self.svm_scores(f)),
                 tr.mine_threshold, tr.max_per_image, tr.stride, tr.scale_step,
                 lambda d, t, r=rounds: report(f"mining, round {r}", d, t))
             history.append(len(hard))
@@ -351,6 +368,10 @@ class OrientationExperts:
             # the false-positive rate has stopped falling: more rounds would not pay
             if len(history) > 1 and history[-1] > (1 - tr.min_fp_drop) * history[-2]:
                 break
+        if tr.orientation_term:
+            report("orientation term", 0, 1)
+            self._fit_orientation_term(x_people, people.angles_deg)
+            report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
         report("calibration", 1, 1)
@@ -395,6 +416,20 @@ class OrientationExperts:
             progress(k + 1, len(positives))
         self.coef_ = np.asarray(coefs, np.float32)
         self.intercept_ = np.asarray(intercepts, np.float32)
+        self.n_svm_ = len(coefs)
+        self.orient_rows_ = np.arange(4)
+
+    def _fit_orientation_term(self, x_people: np.ndarray, angles: np.ndarray) -> None:
+        """Append a 4-class linear orientation model on HOG (rows after the SVMs)."""
+        tr = self.config.train
+        rows, labels, weights = _orientation_targets(angles, soft_diagonals=True)
+        totals = np.bincount(labels, weights=weights, minlength=4)
+        weights = weights * (totals.sum() / (4 * totals[labels]))
+        term = LogisticRegression(C=tr.orientation_C, max_iter=5000)
+        term.fit(x_people[rows], labels, sample_weight=weights)
+        self.coef_ = np.vstack([self.coef_[:self.n_svm_], term.coef_]).astype(np.float32)
+        self.intercept_ = np.r_[self.intercept_[:self.n_svm_], term.intercept_].astype(np.float32)
+        self.orient_rows_ = np.r_[np.arange(4), self.n_svm_ + np.arange(4)]
 
     def _calibrate(self, people: PersonWindows, negative_images: list[np.ndarray],
                    rng: np.random.Generator) -> dict[str, float | int]:
@@ -403,12 +438,13 @@ class OrientationExperts:
         s_pos = self.svm_scores(hog.compute(people.windows))
         negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
         hard = mine_hard_negatives(negative_images, hog,
-                                   lambda f: self.svm_scores(f).max(axis=1),
+                                   lambda f: self.person_margin(self.svm_scores(f)),
                                    cfg.calibration.mine_threshold, cfg.train.max_per_image,
                                    cfg.train.stride, cfg.train.scale_step)
         s_neg = self.svm_scores(hog.compute(np.concatenate([negs, hard])))
         person = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
-        person.fit(np.vstack([s_pos, s_neg]), np.r_[np.ones(len(s_pos)), np.zeros(len(s_neg))])
+        person.fit(np.vstack([s_pos, s_neg])[:, :self.n_svm_],
+                   np.r_[np.ones(len(s_pos)), np.zeros(len(s_neg))])
         self.person_coef_ = person.coef_.ravel().astype(float)
         self.person_intercept_ = float(person.intercept_[0])
         rows, labels, weights = _orientation_targets(people.angles_deg,
@@ -420,7 +456,7 @@ class OrientationExperts:
             totals = np.bincount(labels, weights=weights, minlength=4)
             weights = weights * (totals.sum() / (4 * totals[labels]))
         orient = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
-        orient.fit(s_pos[rows, :4], labels, sample_weight=weights)
+        orient.fit(s_pos[rows][:, self.orient_rows_], labels, sample_weight=weights)
         self.orient_coef_ = orient.coef_.astype(float)
         self.orient_intercept_ = orient.intercept_.astype(float)
         return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
@@ -433,6 +469,7 @@ class OrientationExperts:
         self._check_fitted()
         cfg = self.config
         arrays = {"svm/coef": self.coef_, "svm/intercept": self.intercept_,
+                  "calibration/orient_rows": np.asarray(self.orient_rows_, np.int64),
                   "calibration/person_coef": self.person_coef_,
                   "calibration/person_intercept": np.asarray([self.person_intercept_]),
                   "calibration/orient_coef": self.orient_coef_,
@@ -446,7 +483,8 @@ class OrientationExperts:
                  "hog_block": cfg.hog.block, "hog_stride": cfg.hog.stride,
                  "hog_cell": cfg.hog.cell, "hog_nbins": cfg.hog.nbins,
                  "sigma_deg": cfg.sigma_deg, "seed": cfg.seed,
-                 "shared_term": bool(cfg.train.shared_term)}
+                 "shared_term": bool(cfg.train.shared_term),
+                 "n_svm": int(self.n_svm_)}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
                         provenance=provenance or {},
@@ -485,6 +523,8 @@ class OrientationExperts:
                                            seed=int(a["seed"])))
             model.coef_ = np.asarray(arr["svm/coef"], np.float32)
             model.intercept_ = np.asarray(arr["svm/intercept"], np.float32)
+            model.n_svm_ = int(a["n_svm"])
+            model.orient_rows_ = np.asarray(arr["calibration/orient_rows"], int)
             model.person_coef_ = np.asarray(arr["calibration/person_coef"], float)
             model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
             model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)

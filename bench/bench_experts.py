@@ -8,7 +8,12 @@
    same fit data without bootstrapping; orientation MAE and 4-/8-class accuracy of the experts
    and of a plain HOG + 8-class logistic regression.
 
-Usage: python bench/bench_experts.py [--experts PATH] [--skip-accuracy]
+``--export-val DIR`` also writes the validation split as folders ``frog eval`` reads (outside
+the repository: the shared data must not be committed): ``DIR/people`` (the 64×128 INRIA
+windows and padded VIPeR windows, no flips), ``DIR/orientation`` (VIPeR crops + labels.csv)
+and ``DIR/negatives`` (the validation person-free images).
+
+Usage: python bench/bench_experts.py [--experts PATH] [--skip-accuracy] [--export-val DIR]
 """
 
 from __future__ import annotations
@@ -20,7 +25,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import shutil  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
@@ -105,11 +112,57 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     return result
 
 
+def export_val(config: ExpertsConfig, out: Path) -> None:
+    """Write the validation split (see the module docstring) under ``out``."""
+    from frogcli.features.hog import inria_crop_to_window
+    from frogcli.io.peds import inria_group, list_images, read_orientation_labels, split_groups
+
+    data = config.data
+    fractions = (config.split.val_fraction, config.split.calib_fraction)
+    for sub in ("people", "orientation", "negatives"):
+        (out / sub).mkdir(parents=True, exist_ok=False)
+    inria = list_images(data.folder("inria"))
+    groups = np.asarray([inria_group(p.name) for p in inria])
+    for path, part in zip(inria, split_groups(groups, fractions, config.split.seed),
+                          strict=True):
+        if part == 1:
+            cv2.imwrite(str(out / "people" / path.name),
+                        inria_crop_to_window(cv2.imread(str(path))))
+    rows = read_orientation_labels(data.folder("viper"))
+    ids = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
+    lines = ["file,person_id,camera,orientation_deg"]
+    windows = read_orientation_crops_for_export(data.folder("viper"), config)
+    for row, part, window in zip(rows, split_groups(ids, fractions, config.split.seed),
+                                 windows, strict=True):
+        if part == 1:
+            shutil.copy(data.folder("viper") / row["file"], out / "orientation" / row["file"])
+            cv2.imwrite(str(out / "people" / f"viper-{row['file']}"), window)
+            lines.append(f"{row['file']},{row.get('person_id', '')},{row.get('camera', '')},"
+                         f"{row['orientation_deg']}")
+    (out / "orientation" / "labels.csv").write_text("\n".join(lines) + "\n")
+    names = sorted(p.name for p in list_images(data.folder("negatives")))
+    parts = split_groups(np.asarray(names), (config.split.neg_val_fraction,
+                                             config.split.neg_calib_fraction), config.split.seed)
+    for name, part in zip(names, parts, strict=True):
+        if part == 1:
+            shutil.copy(data.folder("negatives") / name, out / "negatives" / name)
+
+
+def read_orientation_crops_for_export(folder: Path, config: ExpertsConfig) -> np.ndarray:
+    """The VIPeR crops in the model convention (as training reads them)."""
+    from frogcli.io.peds import read_orientation_crops
+
+    return read_orientation_crops(folder, config.window, tight=True).windows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experts", default="default")
     parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument("--export-val", type=Path, default=None)
     args = parser.parse_args()
+    if args.export_val is not None:
+        export_val(ExpertsConfig(), args.export_val)
     model = OrientationExperts.load(args.experts)
     config = ExpertsConfig()
     images, _ = read_negative_images(config.data.folder("negatives"))

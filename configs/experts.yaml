@@ -35,6 +35,8 @@ train:
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
   orientation_term: false     # a 4-class linear orientation model on HOG, into the weights
   orientation_C: 0.3
+  shift_copies: 1             # shift augmentation: extra copies of every person ...
+  shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000
 calibration:                  # Platt scalings on held-out people and images
   random_negatives: 10000

@@ -212,3 +212,11 @@ def test_default_model_ships_and_loads() -> None:
     model = OrientationExperts.load("default")
     assert model.coef_.shape == (5, 1980)
     assert model.provenance_["fit_viper"] > 0
+
+
+def test_inria_groups_by_source_image() -> None:
+    from frogcli.io.peds import inria_group
+
+    assert inria_group("crop001001a.png") == inria_group("crop001001c.png") == "inria:001001"
+    assert inria_group("crop_000606c.png") == "inria:000606"
+    assert inria_group("person.png") == "inria:person"

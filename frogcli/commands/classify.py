@@ -78,7 +78,8 @@ def register(app: typer.Typer) -> None:
             return
         table = Table(title="frog classify", title_justify="left")
         for col in ("file", "P(person)", "orientation", *EXPERT_NAMES):
-            table.add_column(col, justify="left" if col == "file" else "right")
+            table.add_column(col, justify="left" if col == "file" else "right",
+                             overflow="fold")
         for item in results:
             table.add_row(item["file"], f"{item['person_probability']:.3f}",
                           f"{item['orientation_deg']:.0f}°",

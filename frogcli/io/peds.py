@@ -25,7 +25,7 @@ from frogcli.io.images import is_image_path, read_image
 
 LABELS_FILE = "labels.csv"
 LABEL_COLUMNS = ("file", "orientation_deg")
-_INRIA_NAME = re.compile(r"crop(\d{6})[a-z]*\.", re.IGNORECASE)
+_INRIA_NAME = re.compile(r"crop_?(\d{6})[a-z]*\.", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -89,10 +89,18 @@ def list_images(folder: Path) -> list[Path]:
     return files
 
 
+def inria_group(name: str) -> str:
+    """Split group of an INRIA crop: its source image (``cropNNNNNNx.png``, ``crop_NNNNNNx.png``
+    -> ``inria:NNNNNN``), else the file's own stem."""
+    match = _INRIA_NAME.match(name)
+    return f"inria:{match.group(1)}" if match else f"inria:{Path(name).stem}"
+
+
 def read_inria_crops(folder: Path, convention: WindowConvention) -> PersonWindows:
     """INRIA person crops (96×160 with a 16 px border) -> windows grouped by source image.
 
-    Files named ``cropNNNNNNx.png`` are grouped by ``NNNNNN``; other names are their own group.
+    Files named ``cropNNNNNNx.png`` (or ``crop_NNNNNNx.png``) are grouped by ``NNNNNN``; other
+    names are their own group.
     """
     files = list_images(folder)
     windows = np.empty((len(files), convention.height, convention.width, 3), np.uint8)
@@ -100,8 +108,7 @@ def read_inria_crops(folder: Path, convention: WindowConvention) -> PersonWindow
     for i, path in enumerate(files):
         image = read_image(path)
         windows[i] = to_model_window(inria_crop_to_window(image), convention, name=str(path))
-        match = _INRIA_NAME.match(path.name)
-        groups.append(f"inria:{match.group(1)}" if match else f"inria:{path.stem}")
+        groups.append(inria_group(path.name))
     return PersonWindows(windows, np.asarray(groups), np.full(len(files), np.nan),
                          np.asarray([p.name for p in files]))
 

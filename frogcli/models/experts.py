@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+import cv2
 import numpy as np
 from sklearn.linear_model import LogisticRegression
 from sklearn.svm import LinearSVC
@@ -78,6 +79,9 @@ class TrainSection:
         mixture-weight calibration next to the expert scores.
     orientation_C : float
         Its inverse regularisation.
+    shift_copies, shift_px : int
+        Shift augmentation: this many extra copies of every person, each moved by a random
+        offset of up to ``shift_px`` px in x and ``2 * shift_px`` px in y (replicated border).
     max_iter : int
         LinearSVC iterations.
     """
@@ -95,6 +99,8 @@ class TrainSection:
     shared_term: bool = True
     orientation_term: bool = False
     orientation_C: float = 0.3
+    shift_copies: int = 1
+    shift_px: int = 2
     max_iter: int = 3000
 
     def __post_init__(self) -> None:
@@ -162,6 +168,26 @@ class ExpertsOutput:
     orientation_deg: np.ndarray
     weights: np.ndarray
     pdf: np.ndarray
+
+
+def shift_windows(windows: np.ndarray, copies: int, max_px: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """``copies`` shifted versions of each window, offsets uniform in ±max_px (x), ±2·max_px (y).
+
+    Returns
+    -------
+    shifted : (copies * N, H, W, 3) uint8, copy-major
+    """
+    n, h, w = windows.shape[:3]
+    out = np.empty((copies * n, h, w, 3), np.uint8)
+    for c in range(copies):
+        dx = rng.integers(-max_px, max_px + 1, n)
+        dy = rng.integers(-2 * max_px, 2 * max_px + 1, n)
+        for i in range(n):
+            m = np.float32([[1, 0, dx[i]], [0, 1, dy[i]]])
+            out[c * n + i] = cv2.warpAffine(windows[i], m, (w, h),
+                                            borderMode=cv2.BORDER_REPLICATE)
+    return out
 
 
 def wrapped_gaussian_pdf(weights: np.ndarray, means_deg: Sequence[float] = EXPERT_ANGLES_DEG,
@@ -344,11 +370,13 @@ class OrientationExperts:
             raise DataError("training needs person-free images for training and calibration")
         hog = self._features()
         report("HOG of people", 0, 1)
-        x_people = hog.compute(people.windows)
+        shifted = shift_windows(people.windows, tr.shift_copies, tr.shift_px, rng)
+        x_people = hog.compute(np.concatenate([people.windows, shifted]))
+        angles = np.tile(people.angles_deg, 1 + tr.shift_copies)
         report("HOG of people", 1, 1)
         x_neg = hog.compute(sample_windows(negative_images, tr.random_negatives, cfg.window,
                                            rng))
-        positives, extra_negatives = self._expert_targets(people.angles_deg)
+        positives, extra_negatives = self._expert_targets(angles)
         history: list[int] = []
         rounds = 0
         self._fit_svms(x_people, x_neg, positives, extra_negatives,
@@ -370,13 +398,14 @@ class OrientationExperts:
                 break
         if tr.orientation_term:
             report("orientation term", 0, 1)
-            self._fit_orientation_term(x_people, people.angles_deg)
+            self._fit_orientation_term(x_people, angles)
             report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
         report("calibration", 1, 1)
         self.metrics_ = {
             "people": len(people), "labelled_people": int(labelled.sum()),
+            "shifted_copies": len(shifted),
             "expert_positives": [int(p.sum()) for p in positives],
             "negatives": len(x_neg), "random_negatives": tr.random_negatives,
             "bootstrap_rounds": rounds, "hard_negatives_per_round": history, **calib,

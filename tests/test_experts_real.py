@@ -1,0 +1,33 @@
+"""The shipped experts on the real validation split (needs ../shared/data)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from frogcli.evaluation.datasets import recognise_kind
+
+
+@pytest.mark.shared_data
+def test_real_folders_are_recognised(shared_data: Path) -> None:
+    peds = shared_data / "peds"
+    assert recognise_kind(peds / "inria-pos").name == "person-windows"
+    assert recognise_kind(peds / "viper-orientation").name == "orientation-labels"
+
+
+@pytest.mark.shared_data
+@pytest.mark.slow
+def test_default_model_on_validation_split(shared_data: Path) -> None:
+    from frogcli.models.experts import OrientationExperts
+    from frogcli.pipelines.train_experts import DataSection, ExpertsConfig, load_experts_data
+    from frogcli.pipelines.train_experts import validate as validate_model
+
+    config = ExpertsConfig(data=DataSection(root=str(shared_data / "peds")))
+    data = load_experts_data(config)
+    model = OrientationExperts.load("default")
+    val = validate_model(model, data.val, data.val_negatives, 50000, config.split.seed + 1)
+    assert val["miss_rate_fppw_1e-2"] <= 0.02
+    assert val["miss_rate_fppw_1e-3"] <= 0.08
+    assert val["miss_rate_fppw_1e-3"] < 0.75 * val["daimler_miss_rate_fppw_1e-3"]
+    assert val["orientation_accuracy4"] >= 0.80

@@ -217,6 +217,7 @@ def test_default_model_ships_and_loads() -> None:
 def test_inria_groups_by_source_image() -> None:
     from frogcli.io.peds import inria_group
 
-    assert inria_group("crop001001a.png") == inria_group("crop001001c.png") == "inria:001001"
-    assert inria_group("crop_000606c.png") == "inria:000606"
+    assert inria_group("crop001001a.png") == inria_group("crop001001c.png")
+    assert inria_group("person_044a.png") == inria_group("person_044c.png") == "inria:person_044"
+    assert inria_group("crop_000606c.png") != inria_group("crop000606c.png")
     assert inria_group("person.png") == "inria:person"

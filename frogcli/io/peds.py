@@ -25,7 +25,7 @@ from frogcli.io.images import is_image_path, read_image
 
 LABELS_FILE = "labels.csv"
 LABEL_COLUMNS = ("file", "orientation_deg")
-_INRIA_NAME = re.compile(r"crop_?(\d{6})[a-z]*\.", re.IGNORECASE)
+_INRIA_NAME = re.compile(r"(.*\d)[a-z]*\.[^.]+$", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -90,8 +90,9 @@ def list_images(folder: Path) -> list[Path]:
 
 
 def inria_group(name: str) -> str:
-    """Split group of an INRIA crop: its source image (``cropNNNNNNx.png``, ``crop_NNNNNNx.png``
-    -> ``inria:NNNNNN``), else the file's own stem."""
+    """Split group of an INRIA crop: its source image, the name without the person letter
+    (``crop001001a.png``, ``crop001001c.png`` -> ``inria:crop001001``; ``person_044a.png`` ->
+    ``inria:person_044``), else the file's own stem."""
     match = _INRIA_NAME.match(name)
     return f"inria:{match.group(1)}" if match else f"inria:{Path(name).stem}"
 
@@ -99,8 +100,8 @@ def inria_group(name: str) -> str:
 def read_inria_crops(folder: Path, convention: WindowConvention) -> PersonWindows:
     """INRIA person crops (96×160 with a 16 px border) -> windows grouped by source image.
 
-    Files named ``cropNNNNNNx.png`` (or ``crop_NNNNNNx.png``) are grouped by ``NNNNNN``; other
-    names are their own group.
+    Crops are grouped by source image: the file name without its trailing person letter(s)
+    (``crop001001a.png`` and ``crop001001c.png`` come from one image).
     """
     files = list_images(folder)
     windows = np.empty((len(files), convention.height, convention.width, 3), np.uint8)

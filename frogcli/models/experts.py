@@ -257,6 +257,8 @@ class OrientationExperts:
 
     def __init__(self, config: ExpertsModelConfig | None = None) -> None:
         self.config = config or ExpertsModelConfig()
+        self._hog: HogFeatures | None = None
+        self._basis_cache: np.ndarray | None = None
 
     # ----------------------------------------------------------------- features and scores
     @property
@@ -265,7 +267,7 @@ class OrientationExperts:
         return self.config.window
 
     def _features(self) -> HogFeatures:
-        if getattr(self, "_hog", None) is None:
+        if self._hog is None:
             self._hog = HogFeatures(self.config.window, self.config.hog)
         return self._hog
 
@@ -306,7 +308,7 @@ class OrientationExperts:
         return ExpertsOutput(person, pdf.argmax(axis=1).astype(float), weights, pdf)
 
     def _basis(self) -> np.ndarray:
-        if getattr(self, "_basis_cache", None) is None:
+        if self._basis_cache is None:
             self._basis_cache = _wrapped_basis(np.asarray(EXPERT_ANGLES_DEG), self.config.sigma_deg,
                                                N_BINS)
         return self._basis_cache

@@ -221,3 +221,15 @@ def test_inria_groups_by_source_image() -> None:
     assert inria_group("person_044a.png") == inria_group("person_044c.png") == "inria:person_044"
     assert inria_group("crop_000606c.png") != inria_group("crop000606c.png")
     assert inria_group("person.png") == "inria:person"
+
+
+def test_bootstrapping_stops_when_false_positives_stop_falling() -> None:
+    config = ExpertsModelConfig(
+        train=TrainSection(C=0.1, random_negatives=300, max_rounds=6, min_fp_drop=0.99),
+        calibration=CalibrationSection(random_negatives=200))
+    model = OrientationExperts(config).fit(person_windows(12, 0), clutter_images(4, 1),
+                                           person_windows(8, 2), clutter_images(2, 3))
+    history = model.metrics_["hard_negatives_per_round"]
+    assert history[0] > 0
+    assert len(history) <= 2      # a 99 % drop is never reached: at most one more round
+    assert model.metrics_["bootstrap_rounds"] == len(history) - (history[-1] == 0)

@@ -173,3 +173,20 @@ def test_eval_orientation_labels(tiny_experts: Path, tiny_data: Path, tmp_path: 
     assert summary["accuracy4"] > 0.5
     assert (out / "confusion.png").stat().st_size > 1000
     assert len((out / "orientation.csv").read_text().splitlines()) == 49
+
+
+def test_eval_orientation_bad_labels(tiny_experts: Path, tiny_data: Path, tmp_path: Path) -> None:
+    labelled = tmp_path / "labelled"
+    shutil.copytree(tiny_data / "viper-orientation", labelled)
+    labels = labelled / "labels.csv"
+    lines = labels.read_text().splitlines()
+    labels.write_text("\n".join([*lines[:3], "missing.png,999,1,90"]) + "\n")
+    out = tmp_path / "orient"
+    result = runner.invoke(app, ["eval", "--dataset", str(labelled), "--experts",
+                                 str(tiny_experts), "-o", str(out)])
+    _one_line_error(result, "line 4", "missing.png does not exist")
+    assert not out.exists()
+    labels.write_text("\n".join([lines[0], lines[1].rsplit(",", 1)[0] + ",east"]) + "\n")
+    result = runner.invoke(app, ["eval", "--dataset", str(labelled), "--experts",
+                                 str(tiny_experts)])
+    _one_line_error(result, "orientation_deg 'east' is not a number")

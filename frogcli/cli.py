@@ -68,10 +68,19 @@ def _main(
 
 
 def _register() -> None:
-    from frogcli.commands import calibrate, disparity, ground_plane, info, rectify
+    from frogcli.commands import (
+        calibrate,
+        classify,
+        disparity,
+        ground_plane,
+        info,
+        rectify,
+        train_experts,
+    )
     from frogcli.commands import eval as eval_cmd
 
-    for module in (calibrate, rectify, disparity, ground_plane, info, eval_cmd):
+    for module in (calibrate, rectify, disparity, ground_plane, train_experts, classify,
+                   info, eval_cmd):
         module.register(app)
 
 

@@ -163,4 +163,8 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
 
 def _load_builtin_kinds() -> None:
     # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
-    from frogcli.evaluation import calibration, stereo  # noqa: F401
+    from frogcli.evaluation import (  # noqa: F401
+        calibration,
+        stereo,
+        windows,
+    )

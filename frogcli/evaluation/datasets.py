@@ -162,4 +162,4 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
 
 def _load_builtin_kinds() -> None:
     # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
-    from frogcli.evaluation import calibration  # noqa: F401
+    from frogcli.evaluation import calibration, faces  # noqa: F401

@@ -290,7 +290,7 @@ def read_dlib_xml(path: Path) -> list[FaceRecord]:
     return records
 
 
-def _is_landmark_xml(path: Path) -> bool:
+def is_landmark_xml(path: Path) -> bool:
     """Whether an XML file is a dlib dataset with parts (cheap: reads the start only)."""
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
@@ -345,7 +345,7 @@ def load_face_set(dirs: list[Path]) -> list[FaceRecord]:
             if annotation is not None:
                 records.append(_record(image_path.resolve(), annotation))
         for xml in sorted(entry.glob("*.xml")):
-            if _is_landmark_xml(xml):
+            if is_landmark_xml(xml):
                 records.extend(read_dlib_xml(xml))
     records.sort(key=lambda r: (str(r.image_path), r.index))
     return records

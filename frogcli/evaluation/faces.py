@@ -380,7 +380,7 @@ def plot_ced(evaluation: FaceEvaluation, path: Path) -> None:
     ax.grid(True, linewidth=0.4, alpha=0.5)
     for spine in ("top", "right"):
         ax.spines[spine].set_visible(False)
-    ax.legend(loc="lower right", fontsize=7, frameon=False)
+    ax.legend(loc="upper left", fontsize=7, frameon=False)
     fig.tight_layout()
     fig.savefig(path, format="png")
 

@@ -256,3 +256,14 @@ def test_eval_cli_67_points_names_the_file(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "face.pts: expected 68 points, got 67" in result.stderr
     assert not (tmp_path / "rep").exists()
+
+
+def test_rescoring_needs_no_refit(records) -> None:
+    model = _FakeModel(records)
+    ev = evaluate_faces(model, records, ["drmf"], "gt-box", "inter-ocular", 68)
+    calls = len(model.calls)
+    again = ev.rescored("inter-pupil", 66)
+    assert len(model.calls) == calls
+    direct = evaluate_faces(_FakeModel(records), records, ["drmf"], "gt-box", "inter-pupil", 66)
+    np.testing.assert_allclose(again.scores[0].errors, direct.scores[0].errors)
+    assert again.summary()["norm"] == "inter-pupil" and again.summary()["points"] == 66

@@ -206,6 +206,15 @@ class FaceEvaluation:
     scores: list[FitterScores] = field(default_factory=list)
     seconds: float = 0.0
 
+    def rescored(self, norm: str, n_points: int) -> FaceEvaluation:
+        """The same fits scored with another normalisation or point set (no refitting)."""
+        check_options([s.fitter for s in self.scores], self.init, norm, n_points)
+        gt = np.stack([r.points for r in self.records])
+        scores = [FitterScores(s.fitter, nme(s.points, gt, norm, n_points), s.ms, s.views,
+                               s.points) for s in self.scores]
+        return FaceEvaluation(self.records, norm, n_points, self.init, self.detected,
+                              self.detect_ms, scores, self.seconds)
+
     def summary(self) -> dict[str, Any]:
         """``{"norm", "points", "n_faces", "fitters": [...]}`` plus init, misses, time."""
         return {

@@ -267,3 +267,16 @@ def test_rescoring_needs_no_refit(records) -> None:
     direct = evaluate_faces(_FakeModel(records), records, ["drmf"], "gt-box", "inter-pupil", 66)
     np.testing.assert_allclose(again.scores[0].errors, direct.scores[0].errors)
     assert again.summary()["norm"] == "inter-pupil" and again.summary()["points"] == 66
+
+
+def test_eval_cli_model_of_another_format(tmp_path: Path) -> None:
+    from frogcli.io.artefacts import Artefact, write_artefact
+
+    other = tmp_path / "experts.h5"
+    write_artefact(other, Artefact(format="orientation-experts", format_version=1))
+    result = runner.invoke(app, ["eval", "--dataset", str(FACES / "menpo"), "--model",
+                                 str(other), "-o", str(tmp_path / "rep")])
+    assert result.exit_code == 2
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "'orientation-experts'" in lines[0] and "'drmf'" in lines[0]
+    assert not (tmp_path / "rep").exists()

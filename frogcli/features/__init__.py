@@ -1,0 +1,1 @@
+"""Image features: dense HOG maps."""

@@ -1,0 +1,1 @@
+"""Learned models: the 3-D point distribution model, HOG patch experts and DRMF."""

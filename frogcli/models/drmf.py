@@ -1,0 +1,811 @@
+"""Discriminative Response Map Fitting (Asthana et al., CVPR 2013) and the RLMS baseline.
+
+The model (what was learnt) is a 3-D :class:`~frogcli.models.pdm.PDM` shared by three view
+models (left, frontal, right by yaw). Each view has HOG patch experts, a per-landmark PCA
+dictionary of response maps, and a cascade of linear regressors from the concatenated
+projected responses to the update of 16 parameters (6 rigid + the first 10 non-rigid).
+
+Fitting happens in a reference frame: the image is warped so that the current shape has the
+reference face size (``reference.face_size`` pixels: the larger side of the frontal mean's
+landmark box), no in-plane rotation and its centroid at the canvas centre. There the experts
+give response maps around the current points; DRMF regresses the parameter update from them,
+RLMS (Saragih et al. 2011) moves each point by a kernel mean-shift over its map and solves a
+regularised Gauss-Newton step of the PDM. The update ``[ds/s, drx, dry, drz, dtx, dty, dq]``
+is expressed in that frame and composed back exactly (``s``, ``rz``, ``t`` are a 2-D
+similarity on top of the rest, see :mod:`frogcli.models.pdm`).
+
+Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
+scale at the reference size, non-rigid noise) of every training image; after each stage, the
+samples whose RMSE fell below ``cascade.converged_rmse_px`` leave and are replaced by fresh
+perturbations of the same images.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import re
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+
+from frogcli.config import config_to_dict
+from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
+from frogcli.features.hog import dense_hog
+from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
+from frogcli.models.patch_experts import (
+    PatchExperts,
+    PatchGeometry,
+    descriptors_at,
+    gather_regions,
+)
+from frogcli.models.pdm import N_RIGID, PDM, mirror_points
+
+FORMAT = "drmf"
+FORMAT_VERSION = 1
+VIEW_NAMES = ("left", "frontal", "right")
+FITTERS = ("drmf", "rlms", "mean-shape")
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "resources" / "models" / "drmf-default.h5"
+_HINT = "train one with `frog train-drmf --data DIR -o drmf.h5` or use --model default"
+
+StageCallback = Callable[[str, int, int], None]
+
+
+# ----------------------------------------------------------------------------- configuration
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """The normalised frame: face size (pixels) and the square canvas the face is warped to."""
+
+    face_size: float = 100.0
+    canvas: int = 176
+
+
+@dataclass(frozen=True)
+class PDMConfig:
+    """Point distribution model: share of variance kept, upper bound on the modes."""
+
+    variance: float = 0.95
+    max_modes: int = 40
+
+
+@dataclass(frozen=True)
+class ExpertsConfig:
+    """HOG patch experts (see :class:`~frogcli.models.patch_experts.PatchGeometry`)."""
+
+    cell: int = 4
+    n_bins: int = 9
+    patch_cells: int = 5
+    window: int = 11
+    step: int = 2
+    C: float = 0.05
+    n_negatives: int = 6
+    negative_min_px: float = 4.0
+    max_samples: int = 2000
+
+
+@dataclass(frozen=True)
+class DictionaryConfig:
+    """Response-map PCA: share of variance kept per landmark, samples it is learnt from."""
+
+    variance: float = 0.85
+    max_samples: int = 3000
+
+
+@dataclass(frozen=True)
+class CascadeConfig:
+    """Regression cascade and the perturbations of Algorithm 1 (reference-frame pixels)."""
+
+    n_stages: int = 4
+    n_nonrigid: int = 10
+    regressor: Literal["ridge", "svr"] = "ridge"
+    alpha: float = 1e-3
+    svr_C: float = 0.1
+    n_perturbations: int = 5
+    translation_px: float = 10.0
+    rotation_deg: float = 5.0
+    scale: float = 0.1
+    nonrigid_sd: float = 0.5
+    converged_rmse_px: float = 1.5
+    max_samples: int = 16000
+
+
+@dataclass(frozen=True)
+class ViewsConfig:
+    """Views by yaw: centres (degrees) and the half width of each view's training range."""
+
+    yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
+    half_width_deg: float = 25.0
+
+
+@dataclass(frozen=True)
+class RLMSConfig:
+    """RLMS fitter: kernel widths per iteration (reference pixels), shape-prior weight (px^2)."""
+
+    sigmas_px: tuple[float, ...] = (6.0, 4.0, 3.0, 2.0, 2.0)
+    reg: float = 20.0
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Store a face detector (A's FaceDetector, fitted on the training images) in the model."""
+
+    enabled: bool = True
+    max_fit_images: int = 400
+
+
+@dataclass(frozen=True)
+class DRMFConfig:
+    """Configuration of ``frog train-drmf`` (documented in ``configs/drmf.yaml``)."""
+
+    seed: int = 0
+    mirror: bool = True
+    max_faces: int = 0
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    pdm: PDMConfig = field(default_factory=PDMConfig)
+    experts: ExpertsConfig = field(default_factory=ExpertsConfig)
+    dictionary: DictionaryConfig = field(default_factory=DictionaryConfig)
+    cascade: CascadeConfig = field(default_factory=CascadeConfig)
+    views: ViewsConfig = field(default_factory=ViewsConfig)
+    rlms: RLMSConfig = field(default_factory=RLMSConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+
+    def __post_init__(self) -> None:
+        if self.cascade.n_stages < 1 or self.cascade.n_nonrigid < 0:
+            raise ConfigError("cascade: n_stages must be >= 1 and n_nonrigid >= 0")
+        if not 0 < self.pdm.variance <= 1 or not 0 < self.dictionary.variance <= 1:
+            raise ConfigError("pdm.variance and dictionary.variance must be in (0, 1]")
+
+
+def geometry_of(config: DRMFConfig) -> PatchGeometry:
+    """The patch geometry of a configuration."""
+    e = config.experts
+    return PatchGeometry(cell=e.cell, n_bins=e.n_bins, patch_cells=e.patch_cells,
+                         window=e.window, step=e.step)
+
+
+def _config_from_dict(cls: type, data: dict[str, Any]) -> Any:
+    kwargs = {}
+    hints = {f.name: f for f in dataclasses.fields(cls)}
+    for key, value in data.items():
+        if key not in hints:
+            continue
+        default = hints[key].default_factory if hints[key].default_factory is not \
+            dataclasses.MISSING else None
+        sub = default() if default is not None else None
+        if sub is not None and dataclasses.is_dataclass(sub):
+            kwargs[key] = _config_from_dict(type(sub), value)
+        else:
+            kwargs[key] = tuple(value) if isinstance(value, list) else value
+    return cls(**kwargs)
+
+
+# ---------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class FitResult:
+    """One fitted face.
+
+    Attributes
+    ----------
+    points : (68, 2) float64
+        0-based (x, y) pixels in the image.
+    pose_deg : (3,) float64
+        Pitch, yaw, roll in degrees (yaw > 0: the face turns towards the image's right edge;
+        roll > 0: clockwise in the image, whose y axis points down).
+    score : float
+        Sum over the landmarks of the patch experts' probability at the fitted points.
+    view : str
+        ``"left"``, ``"frontal"`` or ``"right"``.
+    n_iter : int
+        Iterations (cascade stages for DRMF).
+    """
+
+    points: np.ndarray
+    pose_deg: np.ndarray
+    score: float
+    view: str
+    n_iter: int
+
+
+@dataclass
+class ViewModel:
+    """What was learnt for one view.
+
+    Attributes
+    ----------
+    name : str
+    yaw : float
+        Yaw of the view's initial shape, radians.
+    experts : PatchExperts
+    pca_mean : (L, window^2) float32
+        Mean response map per landmark.
+    pca_components : (L, K, window^2) float32
+        Orthonormal rows, zero-padded past each landmark's ``n_components``.
+    n_components : (L,) int
+    stage_weights : (S, L*K, 6 + n_nonrigid) float64
+    stage_bias : (S, 6 + n_nonrigid) float64
+    """
+
+    name: str
+    yaw: float
+    experts: PatchExperts
+    pca_mean: np.ndarray
+    pca_components: np.ndarray
+    n_components: np.ndarray
+    stage_weights: np.ndarray
+    stage_bias: np.ndarray
+
+    def project(self, responses: np.ndarray) -> np.ndarray:
+        """Concatenated PCA projections of response maps, (L, W, W) -> (L*K,) or batched."""
+        flat = responses.reshape(*responses.shape[:-3], responses.shape[-3], -1)
+        centred = flat - self.pca_mean
+        proj = np.einsum("...lw,lkw->...lk", centred, self.pca_components)
+        return proj.reshape(*proj.shape[:-2], -1)
+
+
+# ------------------------------------------------------------------------------- geometry
+def _r2(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def compose(p: np.ndarray, delta: np.ndarray, face_size: float) -> np.ndarray:
+    """Apply a reference-frame update ``[ds/s, drx, dry, drz, dtx, dty, dq...]`` to ``p``.
+
+    ``dq`` may be shorter than ``p``'s modes (only the first ones move).
+    """
+    out = np.array(p, np.float64)
+    out[4:6] = p[4:6] + (p[0] / face_size) * _r2(p[3]) @ delta[4:6]
+    out[0] = p[0] * (1.0 + delta[0])
+    out[1:4] = p[1:4] + delta[1:4]
+    k = len(delta) - N_RIGID
+    out[N_RIGID:N_RIGID + k] += delta[N_RIGID:]
+    return out
+
+
+def update_target(p: np.ndarray, p_true: np.ndarray, face_size: float) -> np.ndarray:
+    """The update that :func:`compose` turns ``p`` into ``p_true`` with (same length)."""
+    delta = np.empty(len(p_true))
+    delta[0] = p_true[0] / p[0] - 1.0
+    delta[1:4] = p_true[1:4] - p[1:4]
+    delta[3] = (delta[3] + np.pi) % (2 * np.pi) - np.pi
+    delta[4:6] = (face_size / p[0]) * _r2(-p[3]) @ (p_true[4:6] - p[4:6])
+    delta[N_RIGID:] = p_true[N_RIGID:] - p[N_RIGID:len(p_true)]
+    return delta
+
+
+# ----------------------------------------------------------------------------------- model
+class DRMF:
+    """Multiview DRMF face model (see the module docstring).
+
+    Parameters
+    ----------
+    config : DRMFConfig, optional
+
+    Attributes
+    ----------
+    pdm_ : PDM
+    views_ : list of ViewModel
+        In the order left, frontal, right.
+    detector : FaceDetector or None
+        Maps OpenCV detections to tight landmark boxes (None when trained without).
+    provenance_, metrics_ : dict
+    """
+
+    def __init__(self, config: DRMFConfig | None = None) -> None:
+        self.config = config or DRMFConfig()
+        self.detector: Any = None
+        self.provenance_: dict[str, Any] = {}
+        self.metrics_: dict[str, Any] = {}
+
+    # ---- frames and features
+    @property
+    def geometry(self) -> PatchGeometry:
+        return geometry_of(self.config)
+
+    def _check(self) -> None:
+        if not hasattr(self, "views_"):
+            raise NotFittedError("DRMF used before fit or load: " + _HINT)
+
+    def _affine(self, p: np.ndarray, flip_width: int | None = None) -> np.ndarray:
+        """(2, 3) map from reference-canvas pixels to image pixels for parameters ``p``."""
+        ref = self.config.reference
+        c = (ref.canvas - 1) / 2.0
+        A = (p[0] / ref.face_size) * _r2(p[3])
+        b = p[4:6] - A @ np.array([c, c])
+        M = np.hstack([A, b[:, None]])
+        if flip_width is not None:  # the sample lives in the mirrored image
+            M = np.array([[-1.0, 0.0, flip_width - 1.0], [0.0, 1.0, 0.0]]) @ np.vstack(
+                [M, [0.0, 0.0, 1.0]])
+        return M
+
+    def _ref_params(self, p: np.ndarray) -> np.ndarray:
+        ref = self.config.reference
+        c = (ref.canvas - 1) / 2.0
+        q = np.array(p, np.float64)
+        q[0], q[3], q[4], q[5] = ref.face_size, 0.0, c, c
+        return q
+
+    def _warp(self, gray: np.ndarray, p: np.ndarray, flip_width: int | None = None
+              ) -> np.ndarray:
+        size = self.config.reference.canvas
+        return cv2.warpAffine(gray, self._affine(p, flip_width), (size, size),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+
+    def _hog(self, canvas: np.ndarray) -> np.ndarray:
+        g = self.geometry
+        return dense_hog(canvas, cell=g.cell, n_bins=g.n_bins)
+
+    def _regions(self, gray: np.ndarray, p: np.ndarray, flip_width: int | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """HOG regions around the shape of ``p`` in its reference frame, and that shape."""
+        ref_pts = self.pdm_.project(self._ref_params(p))
+        fmap = self._hog(self._warp(gray, p, flip_width))
+        return gather_regions(fmap, ref_pts, self.geometry), ref_pts
+
+    # ---- initialisation
+    def init_params(self, box: Sequence[float], yaw: float, n_modes: int) -> np.ndarray:
+        """The mean shape at ``yaw`` (radians) placed in a tight landmark box (x, y, w, h)."""
+        base = np.zeros(N_RIGID + n_modes)
+        base[0], base[2] = 1.0, yaw
+        pts = self.pdm_.project(base)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        x, y, w, h = (float(v) for v in box)
+        scale = 0.5 * (w / (hi[0] - lo[0]) + h / (hi[1] - lo[1]))
+        base[0] = scale
+        base[4:6] = np.array([x + w / 2.0, y + h / 2.0]) - scale * (lo + hi) / 2.0
+        return base
+
+    # ---- fitting
+    def fit(self, image: np.ndarray, box: Sequence[float], fitter: str = "drmf") -> FitResult:
+        """Fit the 68 landmarks of the face in ``box``.
+
+        Parameters
+        ----------
+        image : (H, W) or (H, W, 3) uint8
+            Gray or BGR image.
+        box : (x, y, w, h) float
+            Tight bounding box of the 68 landmarks, pixels.
+        fitter : {"drmf", "rlms", "mean-shape"}
+            ``"mean-shape"`` places the frontal PDM mean in the box (no iterations).
+
+        Returns
+        -------
+        FitResult
+            The best of the three views by score (``"mean-shape"``: the frontal view).
+        """
+        self._check()
+        if fitter not in FITTERS:
+            raise ConfigError(f"fitter {fitter!r}: choose one of {', '.join(FITTERS)}")
+        box = np.asarray(box, np.float64).ravel()
+        if box.shape != (4,) or not np.isfinite(box).all() or box[2] <= 1 or box[3] <= 1:
+            raise DataError(f"face box {box.tolist()}: expected (x, y, w, h) with w, h > 1")
+        gray = _gray(image)
+        if fitter == "mean-shape":
+            view = self.views_[len(self.views_) // 2]
+            p = self.init_params(box, 0.0, 0)
+            regions, _ = self._regions(gray, p)
+            score = float(view.experts.centre_response(regions).sum())
+            return self._result(p, score, view.name, 0)
+        best: FitResult | None = None
+        for view in self.views_:
+            result = self._fit_drmf(gray, box, view) if fitter == "drmf" else \
+                self._fit_rlms(gray, box, view)
+            if best is None or result.score > best.score:
+                best = result
+        assert best is not None
+        return best
+
+    def _result(self, p: np.ndarray, score: float, view: str, n_iter: int) -> FitResult:
+        return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
+                         score=score, view=view, n_iter=n_iter)
+
+    def _fit_drmf(self, gray: np.ndarray, box: np.ndarray, view: ViewModel) -> FitResult:
+        p = self.init_params(box, view.yaw, self.config.cascade.n_nonrigid)
+        responses = ref_pts = None
+        prev = p
+        for W, b in zip(view.stage_weights, view.stage_bias, strict=True):
+            regions, ref_pts = self._regions(gray, p)
+            responses = view.experts.responses(regions)
+            prev = p
+            p = compose(p, view.project(responses) @ W + b, self.config.reference.face_size)
+        score = self._score_from_maps(responses, ref_pts, prev, p)
+        return self._result(p, score, view.name, len(view.stage_weights))
+
+    def _score_from_maps(self, responses: np.ndarray, ref_pts: np.ndarray, p_maps: np.ndarray,
+                         p_new: np.ndarray) -> float:
+        """Sum of the responses at the points of ``p_new``, read (bilinearly) from the maps
+        computed for ``p_maps`` (no extra feature pass)."""
+        M = np.vstack([self._affine(p_maps), [0.0, 0.0, 1.0]])
+        pts = self.pdm_.project(p_new)
+        in_ref = (np.linalg.solve(M, np.hstack([pts, np.ones((len(pts), 1))]).T).T)[:, :2]
+        g = self.geometry
+        pos = (in_ref - np.rint(ref_pts)) / g.step + g.window // 2
+        pos = np.clip(pos, 0, g.window - 1)
+        x0 = np.minimum(np.floor(pos).astype(int), g.window - 2)
+        f = pos - x0
+        lm = np.arange(len(pts))
+        r = responses
+        val = (r[lm, x0[:, 1], x0[:, 0]] * (1 - f[:, 0]) * (1 - f[:, 1])
+               + r[lm, x0[:, 1], x0[:, 0] + 1] * f[:, 0] * (1 - f[:, 1])
+               + r[lm, x0[:, 1] + 1, x0[:, 0]] * (1 - f[:, 0]) * f[:, 1]
+               + r[lm, x0[:, 1] + 1, x0[:, 0] + 1] * f[:, 0] * f[:, 1])
+        return float(val.sum())
+
+    def _fit_rlms(self, gray: np.ndarray, box: np.ndarray, view: ViewModel) -> FitResult:
+        cfg = self.config
+        g = self.geometry
+        p = self.init_params(box, view.yaw, self.pdm_.n_modes)
+        offsets = g.offsets()
+        prior = np.concatenate([np.zeros(N_RIGID), cfg.rlms.reg / self.pdm_.eigenvalues])
+        responses = ref_pts = None
+        prev = p
+        for sigma in cfg.rlms.sigmas_px:
+            regions, ref_pts = self._regions(gray, p)
+            responses = view.experts.responses(regions)
+            grid = np.rint(ref_pts)[:, None, :] + offsets[None]       # (L, W*W, 2)
+            d2 = np.square(grid - ref_pts[:, None, :]).sum(axis=2)
+            w = responses.reshape(len(ref_pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
+            target = (w[:, :, None] * grid).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-12)[
+                :, None]
+            v = (target - ref_pts).ravel()
+            p_ref = self._ref_params(p)
+            J = self.pdm_.jacobian(p_ref)
+            H = J.T @ J + np.diag(prior) + 1e-6 * np.eye(len(p))
+            step = np.linalg.solve(H, J.T @ v - prior * p_ref)
+            step[0] /= cfg.reference.face_size
+            prev = p
+            p = compose(p, step, cfg.reference.face_size)
+        score = self._score_from_maps(responses, ref_pts, prev, p)
+        return self._result(p, score, view.name, len(cfg.rlms.sigmas_px))
+
+    # ---- persistence
+    def to_artefact(self) -> Artefact:
+        """The model as a ``"drmf"`` artefact."""
+        self._check()
+        arrays: dict[str, np.ndarray] = dict(self.pdm_.to_arrays("pdm/"))
+        units = {"pdm/mean": "model units (frontal landmark box side = 1)",
+                 "pdm/modes": "model units", "pdm/eigenvalues": "model units^2"}
+        for view in self.views_:
+            pre = f"views/{view.name}/"
+            arrays.update(view.experts.to_arrays(pre + "experts/"))
+            arrays[pre + "yaw"] = np.array(view.yaw)
+            units[pre + "yaw"] = "rad"
+            arrays[pre + "pca/mean"] = view.pca_mean
+            arrays[pre + "pca/components"] = view.pca_components
+            arrays[pre + "pca/n_components"] = view.n_components
+            arrays[pre + "cascade/weights"] = view.stage_weights
+            arrays[pre + "cascade/bias"] = view.stage_bias
+        if self.detector is not None:
+            for key, value in self.detector.to_arrays().items():
+                arrays[f"detector/{key}"] = value
+        return Artefact(format=FORMAT, format_version=FORMAT_VERSION, arrays=arrays,
+                        units=units, config=config_to_dict(self.config),
+                        provenance=self.provenance_, metrics=self.metrics_,
+                        attrs={"views": ",".join(v.name for v in self.views_)})
+
+    def save(self, path: str | Path, force: bool = False) -> None:
+        """Write the model as an HDF5 artefact (atomic; ``force`` to overwrite)."""
+        write_artefact(Path(path), self.to_artefact(), force)
+
+    @classmethod
+    def load(cls, path: str | Path) -> DRMF:
+        """Read a model written by :meth:`save`; ``"default"`` is the shipped model.
+
+        Raises
+        ------
+        ArtefactError
+            Missing file, another format, a newer version, or missing arrays.
+        """
+        path = DEFAULT_MODEL if str(path) == "default" else Path(path)
+        art = read_artefact(path, FORMAT, FORMAT_VERSION, hint=_HINT)
+        try:
+            config = _config_from_dict(DRMFConfig, art.config)
+            model = cls(config)
+            a = art.arrays
+            model.pdm_ = PDM.from_arrays(a, "pdm/")
+            geometry = geometry_of(config)
+            names = [n for n in str(art.attrs.get("views", "")).split(",") if n]
+            model.views_ = []
+            for name in names:
+                pre = f"views/{name}/"
+                model.views_.append(ViewModel(
+                    name=name, yaw=float(a[pre + "yaw"]),
+                    experts=PatchExperts.from_arrays(a, pre + "experts/", geometry),
+                    pca_mean=np.asarray(a[pre + "pca/mean"], np.float32),
+                    pca_components=np.asarray(a[pre + "pca/components"], np.float32),
+                    n_components=np.asarray(a[pre + "pca/n_components"]),
+                    stage_weights=np.asarray(a[pre + "cascade/weights"], np.float64),
+                    stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64)))
+            if not model.views_:
+                raise KeyError("views")
+            det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
+            if det:
+                from frogcli.pipelines.face_detect import FaceDetector
+
+                model.detector = FaceDetector.from_arrays(det)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArtefactError(f"{path} is a 'drmf' artefact but incomplete or inconsistent "
+                                f"({exc}): {_HINT}") from None
+        model.provenance_ = art.provenance
+        model.metrics_ = art.metrics
+        return model
+
+
+def _gray(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    if img.ndim != 2:
+        raise DataError(f"image of shape {img.shape}: expected (H, W) or (H, W, 3)")
+    if img.dtype != np.uint8:
+        img = np.clip(img, 0, 255).astype(np.uint8)
+    return img
+
+
+# --------------------------------------------------------------------------- validation split
+def split_group(image_path: Path) -> str:
+    """The group a face image belongs to for splitting: crops of one source photo
+    (``NNN_1``, ``NNN_2`` in AFW / HELEN) share a group."""
+    stem = Path(image_path).stem
+    match = re.fullmatch(r"(\d+)_\d+", stem)
+    return f"{Path(image_path).parent.name}/{match.group(1) if match else stem}"
+
+
+def is_validation(image_path: Path, fraction: float, seed: int) -> bool:
+    """Seeded, order-independent split by source image: a hash of (seed, group)."""
+    digest = hashlib.sha256(f"{seed}:{split_group(image_path)}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") / 2.0 ** 64 < fraction
+
+
+# ---------------------------------------------------------------------------------- training
+@dataclass
+class _Sample:
+    image: int
+    flip_width: int | None
+    points: np.ndarray      # (68, 2) in the sample's (possibly mirrored) image
+    p_full: np.ndarray      # PDM fit with all modes
+    p_reg: np.ndarray       # PDM fit with the regressed modes (the regression target)
+
+
+def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
+               progress: StageCallback | None = None) -> DRMF:
+    """Train a multiview DRMF model.
+
+    Parameters
+    ----------
+    records : sequence of FaceRecord
+        Training faces (``image_path``, ``points`` (68, 2) 0-based).
+    config : DRMFConfig, optional
+    progress : callable(stage, done, total), optional
+
+    Returns
+    -------
+    DRMF
+        Fitted, with ``provenance_`` and ``metrics_`` (per-stage RMSE, sample counts).
+
+    Raises
+    ------
+    DataError
+        Too few faces, an unreadable image, or a view without training faces.
+    """
+    from frogcli.io.images import read_image
+    from frogcli.io.landmarks import landmark_box
+
+    config = config or DRMFConfig()
+    report = progress or (lambda stage, done, total: None)
+    rng = np.random.default_rng(config.seed)
+    started = time.perf_counter()
+    records = list(records)
+    if config.max_faces and len(records) > config.max_faces:
+        keep = np.sort(rng.choice(len(records), config.max_faces, replace=False))
+        records = [records[i] for i in keep]
+    if len(records) < 4:
+        raise DataError(f"train-drmf needs at least 4 annotated faces, got {len(records)}: "
+                        "check the --data folders")
+    images = []
+    for i, rec in enumerate(records):
+        images.append(read_image(rec.image_path, gray=True))
+        report("reading images", i + 1, len(records))
+
+    model = DRMF(config)
+    samples: list[_Sample] = []
+    for i, rec in enumerate(records):
+        pts = np.asarray(rec.points, np.float64)
+        samples.append(_Sample(i, None, pts, pts, pts))
+        if config.mirror:
+            w = images[i].shape[1]
+            samples.append(_Sample(i, w, mirror_points(pts, w), pts, pts))
+    report("point distribution model", 0, 1)
+    model.pdm_ = PDM.build(np.stack([s.points for s in samples]), config.pdm.variance,
+                           config.pdm.max_modes)
+    report("point distribution model", 1, 1)
+    k = min(config.cascade.n_nonrigid, model.pdm_.n_modes)
+    yaws = np.empty(len(samples))
+    for j, s in enumerate(samples):
+        s.p_full = model.pdm_.fit(s.points, reg=1e-5, yaw_starts=(-0.6, 0.0, 0.6), n_iter=15)
+        s.p_reg = model.pdm_.fit(s.points, n_modes=k, reg=1e-5, yaw_starts=(s.p_full[2],),
+                                 n_iter=15)
+        yaws[j] = s.p_full[2]
+        report("shape parameters", j + 1, len(samples))
+
+    views = []
+    metrics: dict[str, Any] = {"pdm_modes": model.pdm_.n_modes, "views": {}}
+    half = np.radians(config.views.half_width_deg)
+    for name, yaw_deg in zip(VIEW_NAMES, config.views.yaw_deg, strict=True):
+        yaw = np.radians(yaw_deg)
+        members = [s for s, y in zip(samples, yaws, strict=True) if abs(y - yaw) <= half]
+        if len(members) < 4:
+            raise DataError(f"view {name}: only {len(members)} training faces within "
+                            f"{config.views.half_width_deg} deg of yaw {yaw_deg}: add faces or "
+                            "widen views.half_width_deg")
+        view, view_metrics = _train_view(model, name, yaw, members, images, k, rng, report)
+        views.append(view)
+        metrics["views"][name] = view_metrics
+    model.views_ = views
+
+    if config.detector.enabled:
+        from frogcli.pipelines.face_detect import FaceDetector
+
+        report("face detector", 0, 1)
+        detector = FaceDetector(max_fit_images=config.detector.max_fit_images,
+                                seed=config.seed)
+        model.detector = detector.fit(images, [landmark_box(r.points) for r in records])
+        report("face detector", 1, 1)
+    metrics["train_seconds"] = round(time.perf_counter() - started, 1)
+    model.metrics_ = metrics
+    model.provenance_ = {
+        "n_faces": len(records), "n_samples": len(samples), "seed": config.seed,
+        "data": sorted({str(Path(r.image_path).parent) for r in records}),
+        "data_terms": "300-W annotations of LFPW / HELEN / AFW: research use only",
+    }
+    return model
+
+
+def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
+                images: list[np.ndarray], k: int, rng: np.random.Generator,
+                report: StageCallback) -> tuple[ViewModel, dict[str, Any]]:
+    cfg = model.config
+    g = model.geometry
+    # ---- patch experts at the true points
+    n_exp = min(len(members), cfg.experts.max_samples)
+    chosen = np.sort(rng.choice(len(members), n_exp, replace=False))
+    offsets = g.offsets()
+    far = np.flatnonzero(np.hypot(offsets[:, 0], offsets[:, 1]) >= cfg.experts.negative_min_px)
+    n_lm = model.pdm_.n_points
+    pos = np.empty((n_exp, n_lm, g.dim), np.float16)
+    neg = np.empty((n_exp * cfg.experts.n_negatives, n_lm, g.dim), np.float16)
+    centre = np.full((n_lm, 1), (g.window * g.window) // 2)
+    for row, j in enumerate(chosen):
+        s = members[j]
+        p = s.p_full
+        fmap = model._hog(model._warp(images[s.image], p, s.flip_width))
+        M = np.vstack([model._affine(p), [0.0, 0.0, 1.0]])
+        ref_true = np.linalg.solve(M, np.hstack([s.points, np.ones((n_lm, 1))]).T).T[:, :2]
+        regions = gather_regions(fmap, ref_true, g)
+        pos[row] = descriptors_at(regions, centre, g)[:, 0]
+        picks = rng.choice(far, (n_lm, cfg.experts.n_negatives))
+        nd = descriptors_at(regions, picks, g)           # (L, n_neg, dim)
+        neg[row * cfg.experts.n_negatives:(row + 1) * cfg.experts.n_negatives] = \
+            nd.transpose(1, 0, 2)
+        report(f"{name}: expert samples", row + 1, n_exp)
+    experts = PatchExperts(g, C=cfg.experts.C)
+    report(f"{name}: patch experts", 0, 1)
+    experts.fit(pos, neg)
+    report(f"{name}: patch experts", 1, 1)
+
+    # ---- cascade (Algorithm 1)
+    c = cfg.cascade
+    n_per = c.n_perturbations
+    if len(members) * n_per > c.max_samples:
+        n_per = max(1, c.max_samples // len(members))
+    owners = np.repeat(np.arange(len(members)), n_per)
+    from frogcli.io.landmarks import landmark_box
+
+    boxes = [landmark_box(s.points) for s in members]
+
+    def perturb(j: int) -> np.ndarray:
+        base = model.init_params(boxes[j], yaw, k)
+        delta = np.zeros(N_RIGID + k)
+        delta[0] = rng.uniform(-c.scale, c.scale)
+        delta[3] = np.radians(rng.uniform(-c.rotation_deg, c.rotation_deg))
+        delta[4:6] = rng.uniform(-c.translation_px, c.translation_px, 2)
+        delta[N_RIGID:] = rng.normal(0.0, c.nonrigid_sd, k) * np.sqrt(
+            model.pdm_.eigenvalues[:k])
+        return compose(base, delta, cfg.reference.face_size)
+
+    params = [perturb(j) for j in owners]
+    stages_w, stages_b, stage_metrics = [], [], []
+    pca = None
+    face = cfg.reference.face_size
+    for stage in range(c.n_stages):
+        resp = np.empty((len(params), n_lm, g.window, g.window), np.float32)
+        for i, (j, p) in enumerate(zip(owners, params, strict=True)):
+            s = members[j]
+            regions, _ = model._regions(images[s.image], p, s.flip_width)
+            resp[i] = experts.responses(regions)
+            report(f"{name}: stage {stage + 1} responses", i + 1, len(params))
+        if pca is None:
+            pca = _fit_dictionary(resp, cfg.dictionary, rng)
+        view = ViewModel(name, yaw, experts, *pca, np.zeros((0, 1, 1)), np.zeros((0, 1)))
+        X = view.project(resp).astype(np.float64)
+        Y = np.stack([update_target(p, members[j].p_reg, face)
+                      for j, p in zip(owners, params, strict=True)])
+        W, b = _fit_regressor(X, Y, c, cfg.seed)
+        stages_w.append(W)
+        stages_b.append(b)
+        before = _rmse(model, params, owners, members)
+        params = [compose(p, x @ W + b, face) for p, x in zip(params, X, strict=True)]
+        after = _rmse(model, params, owners, members)
+        converged = np.flatnonzero(after < c.converged_rmse_px)
+        stage_metrics.append({"samples": len(params), "rmse_before_px": float(before.mean()),
+                              "rmse_after_px": float(after.mean()),
+                              "converged": len(converged)})
+        if stage + 1 < c.n_stages:
+            for i in converged:  # Algorithm 1: converged samples leave, fresh ones replace them
+                params[i] = perturb(int(owners[i]))
+    view = ViewModel(name, yaw, experts, pca[0], pca[1], pca[2], np.stack(stages_w),
+                     np.stack(stages_b))
+    return view, {"n_samples": len(members), "n_expert_samples": n_exp,
+                  "n_components_mean": float(pca[2].mean()), "stages": stage_metrics}
+
+
+def _rmse(model: DRMF, params: list[np.ndarray], owners: np.ndarray,
+          members: list[_Sample]) -> np.ndarray:
+    """RMSE of each sample's shape to its true points, in reference-frame pixels."""
+    face = model.config.reference.face_size
+    out = np.empty(len(params))
+    for i, (j, p) in enumerate(zip(owners, params, strict=True)):
+        d = model.pdm_.project(p) - members[j].points
+        out[i] = np.sqrt(np.square(d).sum(axis=1).mean()) * face / p[0]
+    return out
+
+
+def _fit_dictionary(resp: np.ndarray, cfg: DictionaryConfig, rng: np.random.Generator
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-landmark PCA of response maps keeping ``cfg.variance`` of the variance."""
+    n, n_lm = resp.shape[:2]
+    if n > cfg.max_samples:
+        resp = resp[np.sort(rng.choice(n, cfg.max_samples, replace=False))]
+    flat = resp.reshape(len(resp), n_lm, -1).astype(np.float64)
+    mean = flat.mean(axis=0)
+    comps, counts = [], []
+    for lm in range(n_lm):
+        _, sig, vt = np.linalg.svd(flat[:, lm] - mean[lm], full_matrices=False)
+        var = np.square(sig)
+        share = np.cumsum(var) / max(var.sum(), 1e-12)
+        kk = int(np.searchsorted(share, cfg.variance) + 1)
+        comps.append(vt[:kk])
+        counts.append(kk)
+    kmax = max(counts)
+    components = np.zeros((n_lm, kmax, flat.shape[2]))
+    for lm, comp in enumerate(comps):
+        components[lm, :len(comp)] = comp
+    return mean.astype(np.float32), components.astype(np.float32), np.array(counts)
+
+
+def _fit_regressor(X: np.ndarray, Y: np.ndarray, cfg: CascadeConfig, seed: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Linear map ``Y ~ X @ W + b`` by ridge (closed form) or a linear SVR per output."""
+    x_mean, y_mean = X.mean(axis=0), Y.mean(axis=0)
+    Xc, Yc = X - x_mean, Y - y_mean
+    if cfg.regressor == "ridge":
+        G = Xc.T @ Xc
+        lam = cfg.alpha * np.trace(G) / len(G)
+        W = np.linalg.solve(G + lam * np.eye(len(G)), Xc.T @ Yc)
+    else:
+        from sklearn.svm import LinearSVR
+
+        scale = Yc.std(axis=0) + 1e-12
+        W = np.empty((X.shape[1], Y.shape[1]))
+        for o in range(Y.shape[1]):
+            svr = LinearSVR(C=cfg.svr_C, epsilon=0.0, loss="squared_epsilon_insensitive",
+                            dual=False, fit_intercept=False, random_state=seed, max_iter=2000)
+            svr.fit(Xc, Yc[:, o] / scale[o])
+            W[:, o] = svr.coef_ * scale[o]
+    return W, y_mean - x_mean @ W

@@ -1,0 +1,110 @@
+"""Dense HOG and patch experts: vectorised responses equal the reference, peaks at the truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from frogcli.errors import ConfigError, NotFittedError
+from frogcli.features.hog import dense_hog, orientation_channels
+from frogcli.models.patch_experts import (
+    PatchExperts,
+    PatchGeometry,
+    descriptors_at,
+    gather_regions,
+)
+
+
+def test_orientation_channels_put_an_edge_in_its_bin() -> None:
+    img = np.zeros((32, 32), np.uint8)
+    img[:, 16:] = 200  # vertical edge: gradient along x, angle 0 -> bin 0
+    ch = orientation_channels(img, 9)
+    assert ch.shape == (32, 32, 9)
+    assert ch[:, 15:17].sum(axis=(0, 1)).argmax() == 0
+    img_h = img.T.copy()  # horizontal edge: angle pi/2 -> the middle bin
+    assert orientation_channels(img_h, 9)[15:17].sum(axis=(0, 1)).argmax() == 4
+    np.testing.assert_allclose(ch.sum(axis=2)[:, 16], 200 / 255, rtol=1e-5)
+
+
+def test_dense_hog_is_bounded_and_contrast_invariant() -> None:
+    rng = np.random.default_rng(0)
+    img = (rng.random((40, 50)) * 120 + 60).astype(np.uint8)
+    f = dense_hog(img, cell=4, n_bins=9, clip=0.4)
+    assert f.shape == (40, 50, 9) and f.dtype == np.float32
+    assert f.min() >= 0 and f.max() <= 0.4 + 1e-6
+    g = dense_hog((img.astype(np.float32) * 1.5).clip(0, 255).astype(np.uint8), cell=4)
+    assert np.abs(f - g).mean() < 0.1 * f.mean()  # block normalisation removes the gain
+
+
+def _pattern_image(rng: np.random.Generator, centre: tuple[int, int], size: int = 80
+                   ) -> np.ndarray:
+    img = rng.normal(128, 12, (size, size))
+    x, y = centre
+    img[y - 6:y + 7, x - 1:x + 2] = 20      # a plus sign: vertical bar ...
+    img[y - 1:y + 2, x - 6:x + 7] = 20      # ... and horizontal bar
+    img[y - 3:y + 4, x + 4:x + 8] = 230     # and a bright blob on its right (asymmetric)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _train_experts(rng: np.random.Generator, geometry: PatchGeometry) -> PatchExperts:
+    offsets = geometry.offsets()
+    far = np.flatnonzero(np.hypot(offsets[:, 0], offsets[:, 1]) >= 4)
+    pos, neg = [], []
+    for _ in range(60):
+        c = rng.integers(30, 50, 2)
+        fmap = dense_hog(_pattern_image(rng, (int(c[0]), int(c[1]))), cell=geometry.cell)
+        regions = gather_regions(fmap, c[None].astype(float), geometry)
+        centre = np.array([[geometry.window ** 2 // 2]])
+        pos.append(descriptors_at(regions, centre, geometry)[:, 0])
+        neg.append(descriptors_at(regions, rng.choice(far, (1, 5)), geometry)[0])
+    return PatchExperts(geometry, C=1.0).fit(np.stack(pos), np.concatenate(neg)[:, None])
+
+
+def test_responses_peak_at_the_true_landmark() -> None:
+    rng = np.random.default_rng(7)
+    g = PatchGeometry(cell=4, n_bins=9, patch_cells=5, window=11, step=2)
+    experts = _train_experts(rng, g)
+    hits = 0
+    for _ in range(10):
+        truth = rng.integers(30, 50, 2)
+        guess = truth + rng.integers(-6, 7, 2)        # the search starts off the truth
+        fmap = dense_hog(_pattern_image(rng, (int(truth[0]), int(truth[1]))), cell=g.cell)
+        resp = experts.responses(gather_regions(fmap, guess[None].astype(float), g))[0]
+        peak = g.offsets()[resp.argmax()] + guess
+        hits += int(np.abs(peak - truth).max() <= 1)
+    assert hits >= 9
+
+
+def test_vectorised_responses_equal_the_reference() -> None:
+    rng = np.random.default_rng(1)
+    g = PatchGeometry(cell=4, n_bins=6, patch_cells=3, window=7, step=2)
+    experts = PatchExperts(g)
+    experts.weights_ = rng.normal(size=(5, 3, 3, 6)).astype(np.float32)
+    experts.bias_ = rng.normal(size=5).astype(np.float32)
+    fmap = rng.random((60, 70, 6)).astype(np.float32)
+    pts = rng.uniform(0, 70, (5, 2))                    # some near or past the border
+    regions = gather_regions(fmap, pts, g)
+    fast = experts.logits(regions)
+    # reference: explicit descriptor at every window position, then a dot product
+    every = np.tile(np.arange(g.window ** 2), (5, 1))
+    desc = descriptors_at(regions, every, g)
+    ref = np.einsum("lkd,ld->lk", desc, experts.weights_.reshape(5, -1)) + experts.bias_[:, None]
+    np.testing.assert_allclose(fast.reshape(5, -1), ref, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(experts.centre_response(regions),
+                               experts.responses(regions)[:, 3, 3], rtol=1e-5)
+    # and a descriptor is the HOG sampled at the cell centres around the point
+    x, y = np.rint(pts[0]).astype(int)
+    x, y = np.clip(x, 12, 57), np.clip(y, 12, 47)
+    regions = gather_regions(fmap, np.array([[x, y]], float), g)
+    d = descriptors_at(regions, np.array([[g.window ** 2 // 2]]), g)[0, 0].reshape(3, 3, 6)
+    np.testing.assert_array_equal(d[1, 1], fmap[y, x])
+    np.testing.assert_array_equal(d[0, 2], fmap[y - 4, x + 4])
+
+
+def test_geometry_validation_and_unfitted_use() -> None:
+    with pytest.raises(ConfigError, match="multiple of step"):
+        PatchGeometry(cell=3, step=2)
+    with pytest.raises(ConfigError):
+        PatchGeometry(window=10)
+    with pytest.raises(NotFittedError):
+        PatchExperts().responses(np.zeros((1, 19, 19, 9), np.float32))

@@ -68,10 +68,10 @@ def _main(
 
 
 def _register() -> None:
-    from frogcli.commands import calibrate, fit, info, rectify
+    from frogcli.commands import calibrate, fit, info, rectify, train_drmf
     from frogcli.commands import eval as eval_cmd
 
-    for module in (calibrate, rectify, info, eval_cmd, fit):
+    for module in (calibrate, rectify, info, eval_cmd, fit, train_drmf):
         module.register(app)
 
 

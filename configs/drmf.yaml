@@ -1,0 +1,65 @@
+# frog train-drmf defaults (must equal DRMFConfig in frogcli/models/drmf.py; a test checks).
+
+# seed of every random choice (sampling, perturbations): same data + seed -> same artefact
+seed: 0
+# also train on the horizontal mirror of every face (doubles the data, pairs left/right views)
+mirror: true
+# use a seeded sample of at most this many faces (0 = all), for quick trainings
+max_faces: 0
+# normalised frame: face_size = larger side of the frontal mean's landmark box (px); canvas = side of the warped image (px)
+reference:
+  face_size: 100.0
+  canvas: 176
+# 3-D point distribution model: share of variance kept by the non-rigid modes, and their upper bound
+pdm:
+  variance: 0.95
+  max_modes: 40
+# HOG patch experts: cell (px), orientation bins, descriptor of patch_cells^2 cells, response map window^2 positions step px apart; logistic C; negatives per face and landmark at >= negative_min_px; faces per view
+experts:
+  cell: 4
+  n_bins: 9
+  patch_cells: 5
+  window: 11
+  step: 2
+  C: 0.05
+  n_negatives: 6
+  negative_min_px: 4.0
+  max_samples: 2000
+# response-map PCA per landmark: share of variance kept, maps it is learnt from
+dictionary:
+  variance: 0.85
+  max_samples: 3000
+# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge alpha (relative to the mean eigenvalue), svr C; Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
+cascade:
+  n_stages: 4
+  n_nonrigid: 10
+  regressor: ridge
+  alpha: 0.001
+  svr_C: 0.1
+  n_perturbations: 5
+  translation_px: 10.0
+  rotation_deg: 5.0
+  scale: 0.1
+  nonrigid_sd: 0.5
+  converged_rmse_px: 1.5
+  max_samples: 16000
+# three view models by yaw: centres (deg; left, frontal, right) and half width of each view's training range (deg)
+views:
+  yaw_deg:
+  - -30.0
+  - 0.0
+  - 30.0
+  half_width_deg: 25.0
+# RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2)
+rlms:
+  sigmas_px:
+  - 6.0
+  - 4.0
+  - 3.0
+  - 2.0
+  - 2.0
+  reg: 20.0
+# fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
+detector:
+  enabled: true
+  max_fit_images: 400

@@ -1,0 +1,185 @@
+"""DRMF: tiny end-to-end training on generated faces, fitters, artefact round trip, bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from frogcli.cli import app
+from frogcli.config import config_to_dict, default_config_path, load_config
+from frogcli.errors import ArtefactError, ConfigError, DataError
+from frogcli.io.artefacts import Artefact, write_artefact
+from frogcli.io.images import write_image
+from frogcli.io.landmarks import FaceRecord, landmark_box, write_pts
+from frogcli.models.drmf import (
+    DRMF,
+    DRMFConfig,
+    compose,
+    is_validation,
+    split_group,
+    train_drmf,
+    update_target,
+)
+from frogcli.synth.faces import render_face
+
+TINY = [
+    "max_faces=0", "mirror=true", "detector.enabled=false",
+    "experts.max_samples=60", "experts.n_negatives=4", "experts.C=0.1",
+    "dictionary.max_samples=300", "cascade.n_stages=3", "cascade.n_perturbations=3",
+    "cascade.alpha=0.05", "views.half_width_deg=30",
+]
+
+
+def _faces(folder: Path, n: int, seed: int) -> list[FaceRecord]:
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    records = []
+    for i in range(n):
+        image, pts, _ = render_face(rng, 160, max_yaw_deg=35)
+        path = folder / f"face_{i:03d}.png"
+        write_image(path, image)
+        write_pts(folder / f"face_{i:03d}.pts", pts)
+        records.append(FaceRecord(path, pts))
+    return records
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[DRMF, list[FaceRecord], Path]:
+    root = tmp_path_factory.mktemp("faces")
+    train = _faces(root / "train", 36, seed=0)
+    test = _faces(root / "test", 10, seed=99)
+    config = load_config(DRMFConfig, "drmf", None, TINY)
+    return train_drmf(train, config), test, root
+
+
+def _nme(result_points: np.ndarray, truth: np.ndarray) -> float:
+    iod = np.linalg.norm(truth[36:42].mean(axis=0) - truth[42:48].mean(axis=0))
+    return float(np.linalg.norm(result_points - truth, axis=1).mean() / iod)
+
+
+def test_tiny_training_beats_the_mean_shape_on_held_out_faces(tiny) -> None:
+    model, test, _ = tiny
+    errors: dict[str, list[float]] = {"mean-shape": [], "drmf": [], "rlms": []}
+    for rec in test:
+        image = np.asarray(__import__("cv2").imread(str(rec.image_path), 0))
+        box = landmark_box(rec.points)
+        for fitter in errors:
+            result = model.fit(image, box, fitter)
+            assert result.points.shape == (68, 2) and result.pose_deg.shape == (3,)
+            assert result.view in ("left", "frontal", "right")
+            errors[fitter].append(_nme(result.points, rec.points))
+    mean = {k: float(np.mean(v)) for k, v in errors.items()}
+    assert mean["drmf"] < 0.8 * mean["mean-shape"], mean
+    assert mean["rlms"] < mean["mean-shape"], mean
+
+
+def test_training_is_deterministic(tiny, tmp_path: Path) -> None:
+    model, _, root = tiny
+    from frogcli.io.landmarks import load_face_set
+
+    records = load_face_set([root / "train"])
+    config = load_config(DRMFConfig, "drmf", None, [*TINY, "max_faces=12",
+                                                     "cascade.n_stages=1"])
+    a = train_drmf(records, config).to_artefact().arrays
+    b = train_drmf(records, config).to_artefact().arrays
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
+    model, test, _ = tiny
+    path = tmp_path / "m.h5"
+    model.save(path)
+    back = DRMF.load(path)
+    assert [v.name for v in back.views_] == ["left", "frontal", "right"]
+    assert back.config == model.config
+    image = np.asarray(__import__("cv2").imread(str(test[0].image_path), 0))
+    box = landmark_box(test[0].points)
+    a, b = model.fit(image, box), back.fit(image, box)
+    np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+    assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
+    with h5py.File(path) as h5:
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 1
+    with pytest.raises(Exception, match="exists"):
+        model.save(path)
+
+
+def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:
+    other = tmp_path / "rig.h5"
+    write_artefact(other, Artefact(format="stereo-rig", format_version=1,
+                                   arrays={"x": np.zeros(2)}))
+    with pytest.raises(ArtefactError, match="'stereo-rig' artefact, expected 'drmf'"):
+        DRMF.load(other)
+    incomplete = tmp_path / "half.h5"
+    write_artefact(incomplete, Artefact(format="drmf", format_version=1,
+                                        arrays={"pdm/mean": np.zeros((68, 3))}))
+    with pytest.raises(ArtefactError, match="incomplete"):
+        DRMF.load(incomplete)
+    with pytest.raises(ArtefactError, match="does not exist"):
+        DRMF.load(tmp_path / "missing.h5")
+
+
+def test_fit_rejects_bad_input(tiny) -> None:
+    model, test, _ = tiny
+    image = np.zeros((50, 50), np.uint8)
+    with pytest.raises(DataError, match="face box"):
+        model.fit(image, (0, 0, 0, 10))
+    with pytest.raises(ConfigError, match="fitter"):
+        model.fit(image, (5, 5, 30, 30), "sdm")
+    from frogcli.errors import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        DRMF().fit(image, (5, 5, 30, 30))
+
+
+def test_update_composition_is_exact() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        p = np.concatenate([[rng.uniform(50, 150)], rng.uniform(-0.5, 0.5, 3),
+                            rng.uniform(0, 200, 2), rng.normal(0, 0.1, 4)])
+        q = p + np.concatenate([[rng.uniform(-10, 10)], rng.uniform(-0.2, 0.2, 3),
+                                rng.uniform(-20, 20, 2), rng.normal(0, 0.1, 4)])
+        np.testing.assert_allclose(compose(p, update_target(p, q, 100.0), 100.0), q,
+                                   atol=1e-9)
+
+
+def test_split_is_by_source_image_and_seeded() -> None:
+    assert split_group(Path("afw/111076519_1.jpg")) == split_group(Path("afw/111076519_2.jpg"))
+    assert split_group(Path("lfpw/image_0001.jpg")) != split_group(Path("lfpw/image_0002.jpg"))
+    paths = [Path(f"helen/{i}_1.jpg") for i in range(2000)]
+    share = np.mean([is_validation(p, 0.1, 0) for p in paths])
+    assert 0.08 < share < 0.12
+    assert [is_validation(p, 0.1, 0) for p in paths] != [is_validation(p, 0.1, 1)
+                                                         for p in paths]
+
+
+def test_shipped_yaml_equals_dataclass_defaults() -> None:
+    shipped = yaml.safe_load(default_config_path("drmf").read_text())
+    assert shipped == config_to_dict(DRMFConfig())
+
+
+def test_train_drmf_cli(tiny, tmp_path: Path) -> None:
+    _, _, root = tiny
+    out = tmp_path / "cli.h5"
+    runner = CliRunner()
+    args = ["train-drmf", "--data", str(root / "train"), "-o", str(out), "--json"]
+    sets = [a for s in [*TINY, "max_faces=12", "cascade.n_stages=1"] for a in ("--set", s)]
+    result = runner.invoke(app, args + sets)
+    assert result.exit_code == 0, result.output
+    assert DRMF.load(out).metrics_["views"]["frontal"]["stages"]
+    again = runner.invoke(app, args + sets)
+    assert again.exit_code == 2 and "exists" in again.output
+    missing = runner.invoke(app, ["train-drmf", "--data", str(tmp_path / "nope"), "-o",
+                                  str(tmp_path / "x.h5")])
+    assert missing.exit_code == 2 and "does not exist" in missing.output
+    assert not (tmp_path / "x.h5").exists()
+    bad = runner.invoke(app, ["train-drmf", "--data", str(root / "train"), "-o",
+                              str(tmp_path / "y.h5"), "--set", "cascade.n_stagez=2"])
+    assert bad.exit_code == 2 and "n_stages" in bad.output
+    assert not (tmp_path / "y.h5").exists()

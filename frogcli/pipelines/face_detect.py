@@ -114,12 +114,17 @@ class FaceDetector:
             self._classifiers[name] = _load_cascade(name)
         return self._classifiers[name]
 
-    def raw_detections(self, image: np.ndarray) -> list[np.ndarray]:
+    def raw_detections(self, image: np.ndarray, near: Sequence[float] | None = None
+                       ) -> list[np.ndarray]:
         """Detections of each cascade before the map.
 
         Parameters
         ----------
         image : (H, W) or (H, W, 3) uint8
+        near : (x, y, w, h), optional
+            Only look for faces of a size comparable to this box (half to 2.5 times its
+            larger side) around it: what :meth:`fit` needs, several times faster than a
+            whole-image search.
 
         Returns
         -------
@@ -133,25 +138,42 @@ class FaceDetector:
         if max(gray.shape) > self.max_side:
             scale = self.max_side / max(gray.shape)
             gray = cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        # Equalised over the whole image (as in detect) before any crop.
         gray = cv2.equalizeHist(gray)
+        x0 = y0 = 0
+        sizes = (self.min_size, 0)
+        if near is not None:
+            bx, by, bw, bh = (float(v) * scale for v in near)
+            side = max(bw, bh)
+            x0, y0 = max(0, int(bx - 1.5 * side)), max(0, int(by - 1.5 * side))
+            x1 = min(gray.shape[1], int(np.ceil(bx + bw + 1.5 * side)))
+            y1 = min(gray.shape[0], int(np.ceil(by + bh + 1.5 * side)))
+            gray = gray[y0:y1, x0:x1]
+            sizes = (max(self.min_size, int(0.5 * side)), int(np.ceil(2.5 * side)) + 1)
         width = gray.shape[1]
         out = []
         for name in self.cascades:
-            found = self._detect(self._classifier(name), gray)
+            found = self._detect(self._classifier(name), gray, sizes)
             if name == "profileface":
                 mirrored = self._detect(self._classifier(name), np.ascontiguousarray(
-                    gray[:, ::-1]))
+                    gray[:, ::-1]), sizes)
                 # Flip back: x' = W - x - w; a negative width marks the mirrored profile.
                 mirrored[:, 0] = width - mirrored[:, 0]
                 mirrored[:, 2] = -mirrored[:, 2]
                 found = np.vstack([found, mirrored])
+            found[:, 0] += x0
+            found[:, 1] += y0
             out.append(found / scale)
         return out
 
-    def _detect(self, classifier: cv2.CascadeClassifier, gray: np.ndarray) -> np.ndarray:
+    def _detect(self, classifier: cv2.CascadeClassifier, gray: np.ndarray,
+                sizes: tuple[int, int]) -> np.ndarray:
+        lo, hi = sizes
+        if min(gray.shape) < lo or (hi and hi < lo):
+            return np.zeros((0, 4))
         boxes = classifier.detectMultiScale(gray, scaleFactor=self.scale_factor,
                                             minNeighbors=self.min_neighbors,
-                                            minSize=(self.min_size, self.min_size))
+                                            minSize=(lo, lo), maxSize=(hi, hi))
         return np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
 
     @staticmethod
@@ -201,14 +223,9 @@ class FaceDetector:
             rng = np.random.default_rng(self.seed)
             order = np.sort(rng.choice(order, self.max_fit_images, replace=False))
         targets: list[list[np.ndarray]] = [[] for _ in self.cascades]
-        # Several faces of one image (the same array passed again) are detected once.
-        cache: dict[int, list[np.ndarray]] = {}
         for i in order:
             gt = np.asarray(boxes[i], dtype=np.float64)
-            key = id(images[i])
-            if key not in cache:
-                cache[key] = self.raw_detections(images[i])
-            for c, dets in enumerate(cache[key]):
+            for c, dets in enumerate(self.raw_detections(images[i], near=gt)):
                 j = self._match(dets, gt)
                 if j is not None:
                     targets[c].append(self._targets(dets[j], gt))

@@ -80,6 +80,11 @@ class FaceDetector:
         ``cv2.CascadeClassifier.detectMultiScale`` settings (``min_size`` in pixels).
     max_side : int
         Images with a larger side are shrunk to it for detection (boxes are scaled back).
+    later_if_none : bool
+        Run a later cascade only when the earlier ones found no face: about 4 times faster
+        with the profile cascade (which runs twice, on the image and its mirror), but on
+        the sample photos it finds 15 of 20 faces instead of 16 (a profile beside frontal
+        faces is lost).
     max_fit_images : int
         At most this many training images (a seeded sample) are used by :meth:`fit`.
     seed : int
@@ -99,12 +104,14 @@ class FaceDetector:
 
     def __init__(self, cascades: Sequence[str] = ("frontalface_default", "profileface"),
                  scale_factor: float = 1.15, min_neighbors: int = 4, min_size: int = 24,
-                 max_side: int = 1024, max_fit_images: int = 400, seed: int = 0) -> None:
+                 max_side: int = 1024, later_if_none: bool = False, max_fit_images: int = 400,
+                 seed: int = 0) -> None:
         self.cascades = tuple(cascades)
         self.scale_factor = scale_factor
         self.min_neighbors = min_neighbors
         self.min_size = min_size
         self.max_side = max_side
+        self.later_if_none = later_if_none
         self.max_fit_images = max_fit_images
         self.seed = seed
         self._classifiers: dict[str, cv2.CascadeClassifier] = {}
@@ -114,8 +121,8 @@ class FaceDetector:
             self._classifiers[name] = _load_cascade(name)
         return self._classifiers[name]
 
-    def raw_detections(self, image: np.ndarray, near: Sequence[float] | None = None
-                       ) -> list[np.ndarray]:
+    def raw_detections(self, image: np.ndarray, near: Sequence[float] | None = None,
+                       first_found: bool = False) -> list[np.ndarray]:
         """Detections of each cascade before the map.
 
         Parameters
@@ -125,6 +132,8 @@ class FaceDetector:
             Only look for faces of a size comparable to this box (half to 2.5 times its
             larger side) around it: what :meth:`fit` needs, several times faster than a
             whole-image search.
+        first_found : bool
+            Skip the later cascades once one has found a face (their lists stay empty).
 
         Returns
         -------
@@ -153,6 +162,9 @@ class FaceDetector:
         width = gray.shape[1]
         out = []
         for name in self.cascades:
+            if first_found and any(len(o) for o in out):
+                out.append(np.zeros((0, 4)))
+                continue
             found = self._detect(self._classifier(name), gray, sizes)
             if name == "profileface":
                 mirrored = self._detect(self._classifier(name), np.ascontiguousarray(
@@ -285,7 +297,7 @@ class FaceDetector:
         self._check_fitted()
         kept: list[np.ndarray] = []
         kept_raw = np.zeros((0, 4))
-        for c, dets in enumerate(self.raw_detections(image)):
+        for c, dets in enumerate(self.raw_detections(image, first_found=self.later_if_none)):
             if len(dets) == 0:
                 continue
             plain = self._unsigned(dets)
@@ -325,8 +337,8 @@ class FaceDetector:
             "spread": self.spread_.copy(),
             "n_matched": self.n_matched_.copy(),
             "settings": np.array([self.scale_factor, self.min_neighbors, self.min_size,
-                                  self.max_side, self.max_fit_images, self.seed],
-                                 dtype=np.float64),
+                                  self.max_side, self.max_fit_images, self.seed,
+                                  float(self.later_if_none)], dtype=np.float64),
         }
 
     @classmethod
@@ -347,7 +359,7 @@ class FaceDetector:
         except KeyError as exc:
             raise ArtefactError(f"the face detector in the model lacks {exc}: re-train the "
                                 "model") from None
-        if maps.shape != (len(cascades), 4) or len(s) != 6:
+        if maps.shape != (len(cascades), 4) or len(s) != 7:
             raise ArtefactError(f"the face detector in the model has maps of shape "
                                 f"{maps.shape} for {len(cascades)} cascades: re-train it")
         unknown = [c for c in cascades if c not in KNOWN_CASCADES]
@@ -356,7 +368,7 @@ class FaceDetector:
                                 f"{unknown}: re-train it with this frog")
         det = cls(cascades, scale_factor=float(s[0]), min_neighbors=int(s[1]),
                   min_size=int(s[2]), max_side=int(s[3]), max_fit_images=int(s[4]),
-                  seed=int(s[5]))
+                  seed=int(s[5]), later_if_none=bool(s[6]))
         det.maps_, det.spread_, det.n_matched_ = maps, spread, n_matched
         return det
 

@@ -6,14 +6,15 @@ Faces come from ``--faces`` (folders with ``.pts`` or list files), else from gen
 faces. The box is the tight landmark box (``--init gt-box``). Reported per face, on one core
 (``OMP_NUM_THREADS=1`` is set before numpy loads):
 
-- the stages of one DRMF fit over all three views: warp + dense HOG ("features"), patch-expert
-  response maps ("responses"), PCA projection + regression + update ("regression"), and
-  the rest (initialisation, view choice);
+- the stages of one DRMF fit (three views, then the best one after ``views.select_after``
+  iterations): warp + dense HOG once per face ("features"), patch-expert response maps
+  ("responses"), PCA projection + regression + update + score ("regression"), and the rest
+  (initialisation);
 - the share of the time spent in Python (everything but the numpy/OpenCV calls) from a
   cProfile of the same fits;
-- peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute`` over the
-  same 176 x 176 canvas, three views x stages times, as the features cost of a fit done
-  with OpenCV's HOG), the mean-shape baseline, and the RLMS fitter.
+- peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
+  over the same canvas, once per face like ours), the mean-shape baseline (warp + HOG +
+  one response pass: the floor of any fitter here), and the RLMS fitter.
 """
 
 from __future__ import annotations
@@ -23,20 +24,20 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import cProfile  # noqa: E402
-import pstats  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import cProfile
+import pstats
+import time
+from pathlib import Path
 
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import numpy as np
 
-from frogcli.io.images import read_image  # noqa: E402
-from frogcli.io.landmarks import landmark_box, load_face_set  # noqa: E402
-from frogcli.models import drmf as drmf_mod  # noqa: E402
-from frogcli.models.drmf import DRMF, compose  # noqa: E402
-from frogcli.synth.faces import render_face  # noqa: E402
+from frogcli.io.images import read_image
+from frogcli.io.landmarks import landmark_box, load_face_set
+from frogcli.models import drmf as drmf_mod
+from frogcli.models.drmf import DRMF, compose
+from frogcli.synth.faces import render_face
 
 
 def _faces(sources: list[str], n: int) -> list[tuple[np.ndarray, tuple]]:
@@ -52,30 +53,34 @@ def _faces(sources: list[str], n: int) -> list[tuple[np.ndarray, tuple]]:
 
 
 def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, float]) -> None:
-    """The DRMF fit of :meth:`DRMF.fit` with a clock around each stage (same calls)."""
+    """The DRMF fit of :meth:`DRMF.fit` with a clock around each stage (the same calls)."""
+    from frogcli.models.drmf import _FitState
     from frogcli.models.patch_experts import gather_regions
 
-    best = -np.inf
-    for view in model.views_:
-        t0 = time.perf_counter()
-        p = model.init_params(box, view.yaw, model.config.cascade.n_nonrigid)
-        clock["other"] += time.perf_counter() - t0
-        for W, b in zip(view.stage_weights, view.stage_bias, strict=True):
+    t0 = time.perf_counter()
+    frame = model.init_params(box, 0.0, 0)
+    states = [_FitState(v, model.canvas_init(v.yaw, model.config.cascade.n_nonrigid))
+              for v in model.views_]
+    t1 = time.perf_counter()
+    fmap = model.features(gray, frame)
+    clock["other"] += t1 - t0
+    clock["features"] += time.perf_counter() - t1
+    select = model.config.views.select_after
+    for it in range(len(model.views_[0].stage_weights)):
+        for state in states:
             t0 = time.perf_counter()
-            ref_pts = model.pdm_.project(model._ref_params(p))
-            fmap = model._hog(model._warp(gray, p))
+            pts = model.pdm_.project(state.p)
+            responses = state.view.experts.responses(gather_regions(fmap, pts, model.geometry))
             t1 = time.perf_counter()
-            responses = view.experts.responses(gather_regions(fmap, ref_pts, model.geometry))
+            view = state.view
+            delta = view.project(responses) @ view.stage_weights[it] + view.stage_bias[it]
+            state.p = compose(state.p, delta, model.config.reference.face_size)
+            state.score = model._score_at(responses, pts, model.pdm_.project(state.p))
             t2 = time.perf_counter()
-            prev = p
-            p = compose(p, view.project(responses) @ W + b, model.config.reference.face_size)
-            t3 = time.perf_counter()
-            clock["features"] += t1 - t0
-            clock["responses"] += t2 - t1
-            clock["regression"] += t3 - t2
-        t0 = time.perf_counter()
-        best = max(best, model._score_from_maps(responses, ref_pts, prev, p))
-        clock["other"] += time.perf_counter() - t0
+            clock["responses"] += t1 - t0
+            clock["regression"] += t2 - t1
+        if it + 1 == select and len(states) > 1:
+            states = [max(states, key=lambda s: s.score)]
 
 
 def _python_share(model: DRMF, faces: list) -> float:
@@ -88,7 +93,7 @@ def _python_share(model: DRMF, faces: list) -> float:
     stats = pstats.Stats(prof)
     total = stats.total_tt  # type: ignore[attr-defined]
     native = 0.0
-    for (filename, _, name), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore
+    for (filename, _, _), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore
         if filename == "~" or "numpy" in filename or "cv2" in filename:
             native += tottime
     return 1.0 - native / total if total else 0.0
@@ -122,12 +127,10 @@ def main() -> None:
 
     size = model.config.reference.canvas
     hog = cv2.HOGDescriptor((size, size), (16, 16), (8, 8), (8, 8), 9)
-    evaluations = sum(len(v.stage_weights) for v in model.views_)
     canvas = cv2.resize(faces[0][0], (size, size))
     t0 = time.perf_counter()
     for _ in range(n):
-        for _ in range(evaluations):
-            hog.compute(canvas)
+        hog.compute(canvas)
     cv_hog = (time.perf_counter() - t0) / n * 1e3
 
     share = _python_share(model, faces[: min(n, 30)])
@@ -140,7 +143,7 @@ def main() -> None:
     print(f"  total       {drmf_ms:7.2f} ms/face  (target <= 20 ms)")
     print(f"  share of fit time spent in Python (not numpy/OpenCV): {share:.0%}")
     print("peers in the same run:")
-    print(f"  OpenCV HOGDescriptor, {evaluations} x {size}x{size} canvas: {cv_hog:7.2f} ms/face "
+    print(f"  OpenCV HOGDescriptor on the {size}x{size} canvas: {cv_hog:7.2f} ms/face "
           f"(our features / OpenCV HOG = {clock['features'] / n * 1e3 / cv_hog:.2f})")
     print(f"  mean-shape fitter: {timings['mean-shape']:7.2f} ms/face "
           f"(DRMF / mean-shape = {drmf_ms / timings['mean-shape']:.1f})")

@@ -16,7 +16,7 @@ pdm:
   max_modes: 40
 # HOG patch experts: cell (px), orientation bins, descriptor of patch_cells^2 cells, response map window^2 positions step px apart; logistic C; negatives per face and landmark at >= negative_min_px; faces per view
 experts:
-  cell: 4
+  cell: 6
   n_bins: 9
   patch_cells: 5
   window: 11
@@ -29,19 +29,24 @@ experts:
 dictionary:
   variance: 0.85
   max_samples: 3000
-# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge alpha (relative to the mean eigenvalue), svr C; Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
+# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C; Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
 cascade:
   n_stages: 4
   n_nonrigid: 10
   regressor: ridge
-  alpha: 0.001
+  alphas:
+  - 0.01
+  - 0.1
+  - 1.0
+  - 10.0
+  - 100.0
   svr_C: 0.1
   n_perturbations: 5
   translation_px: 10.0
   rotation_deg: 5.0
   scale: 0.1
   nonrigid_sd: 0.5
-  converged_rmse_px: 1.5
+  converged_rmse_px: 2.5
   max_samples: 16000
 # three view models by yaw: centres (deg; left, frontal, right) and half width of each view's training range (deg)
 views:
@@ -50,6 +55,7 @@ views:
   - 0.0
   - 30.0
   half_width_deg: 25.0
+  select_after: 1
 # RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2)
 rlms:
   sigmas_px:
@@ -58,7 +64,7 @@ rlms:
   - 3.0
   - 2.0
   - 2.0
-  reg: 20.0
+  reg: 5.0
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:
   enabled: true

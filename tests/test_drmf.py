@@ -31,7 +31,7 @@ TINY = [
     "max_faces=0", "mirror=true", "detector.enabled=false",
     "experts.max_samples=60", "experts.n_negatives=4", "experts.C=0.1",
     "dictionary.max_samples=300", "cascade.n_stages=3", "cascade.n_perturbations=3",
-    "cascade.alpha=0.05", "views.half_width_deg=30",
+    "views.half_width_deg=30",
 ]
 
 

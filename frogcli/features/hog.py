@@ -75,5 +75,5 @@ def dense_hog(gray: np.ndarray, cell: int = 4, n_bins: int = 9, clip: float = 0.
                           borderType=cv2.BORDER_REFLECT)
     energy = cv2.boxFilter(np.einsum("ijk,ijk->ij", cells, cells), -1, (2 * cell + 1, 2 * cell + 1),
                            normalize=True, borderType=cv2.BORDER_REFLECT)
-    norm = np.sqrt(energy * n_bins) + np.float32(eps)
+    norm = np.sqrt(np.maximum(energy, 0.0) * n_bins) + np.float32(eps)
     return np.minimum(cells / norm[..., None], np.float32(clip))

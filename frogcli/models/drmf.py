@@ -77,7 +77,7 @@ class PDMConfig:
 class ExpertsConfig:
     """HOG patch experts (see :class:`~frogcli.models.patch_experts.PatchGeometry`)."""
 
-    cell: int = 4
+    cell: int = 6
     n_bins: int = 9
     patch_cells: int = 5
     window: int = 11
@@ -103,23 +103,25 @@ class CascadeConfig:
     n_stages: int = 4
     n_nonrigid: int = 10
     regressor: Literal["ridge", "svr"] = "ridge"
-    alpha: float = 1e-3
+    alphas: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
     svr_C: float = 0.1
     n_perturbations: int = 5
     translation_px: float = 10.0
     rotation_deg: float = 5.0
     scale: float = 0.1
     nonrigid_sd: float = 0.5
-    converged_rmse_px: float = 1.5
+    converged_rmse_px: float = 2.5
     max_samples: int = 16000
 
 
 @dataclass(frozen=True)
 class ViewsConfig:
-    """Views by yaw: centres (degrees) and the half width of each view's training range."""
+    """Views by yaw: centres (degrees), the half width of each view's training range, and
+    after how many iterations only the best-scoring view goes on (0: all views to the end)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
+    select_after: int = 1
 
 
 @dataclass(frozen=True)
@@ -127,7 +129,7 @@ class RLMSConfig:
     """RLMS fitter: kernel widths per iteration (reference pixels), shape-prior weight (px^2)."""
 
     sigmas_px: tuple[float, ...] = (6.0, 4.0, 3.0, 2.0, 2.0)
-    reg: float = 20.0
+    reg: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -279,6 +281,15 @@ def update_target(p: np.ndarray, p_true: np.ndarray, face_size: float) -> np.nda
 
 
 # ----------------------------------------------------------------------------------- model
+@dataclass
+class _FitState:
+    """One view being fitted: its canvas parameters and latest score."""
+
+    view: ViewModel
+    p: np.ndarray
+    score: float = -np.inf
+
+
 class DRMF:
     """Multiview DRMF face model (see the module docstring).
 
@@ -323,17 +334,10 @@ class DRMF:
                 [M, [0.0, 0.0, 1.0]])
         return M
 
-    def _ref_params(self, p: np.ndarray) -> np.ndarray:
-        ref = self.config.reference
-        c = (ref.canvas - 1) / 2.0
-        q = np.array(p, np.float64)
-        q[0], q[3], q[4], q[5] = ref.face_size, 0.0, c, c
-        return q
-
-    def _warp(self, gray: np.ndarray, p: np.ndarray, flip_width: int | None = None
+    def _warp(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None
               ) -> np.ndarray:
         size = self.config.reference.canvas
-        return cv2.warpAffine(gray, self._affine(p, flip_width), (size, size),
+        return cv2.warpAffine(gray, self._affine(frame, flip_width), (size, size),
                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_REPLICATE)
 
@@ -341,12 +345,51 @@ class DRMF:
         g = self.geometry
         return dense_hog(canvas, cell=g.cell, n_bins=g.n_bins)
 
-    def _regions(self, gray: np.ndarray, p: np.ndarray, flip_width: int | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
-        """HOG regions around the shape of ``p`` in its reference frame, and that shape."""
-        ref_pts = self.pdm_.project(self._ref_params(p))
-        fmap = self._hog(self._warp(gray, p, flip_width))
-        return gather_regions(fmap, ref_pts, self.geometry), ref_pts
+    def features(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None
+                 ) -> np.ndarray:
+        """Dense HOG of the canvas of ``frame`` (warp + HOG: the "features" stage).
+
+        Parameters
+        ----------
+        gray : (H, W) uint8
+        frame : (>= 6,) float
+            Parameters whose ``(s, rz, tx, ty)`` define the canvas: the face of scale ``s``
+            appears with the reference face size, upright, its model origin at the centre.
+        flip_width : int, optional
+            Read the horizontally mirrored image of this width (training on mirrors).
+
+        Returns
+        -------
+        (canvas, canvas, n_bins) float32
+        """
+        return self._hog(self._warp(gray, frame, flip_width))
+
+    def to_canvas(self, p: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        """Image parameters ``p`` expressed in the canvas of ``frame``."""
+        ref = self.config.reference
+        c = (ref.canvas - 1) / 2.0
+        out = np.array(p, np.float64)
+        out[0] = p[0] * ref.face_size / frame[0]
+        out[3] = p[3] - frame[3]
+        out[4:6] = (ref.face_size / frame[0]) * _r2(-frame[3]) @ (p[4:6] - frame[4:6]) + c
+        return out
+
+    def from_canvas(self, p: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`to_canvas`."""
+        ref = self.config.reference
+        c = (ref.canvas - 1) / 2.0
+        out = np.array(p, np.float64)
+        out[0] = p[0] * frame[0] / ref.face_size
+        out[3] = p[3] + frame[3]
+        out[4:6] = (frame[0] / ref.face_size) * _r2(frame[3]) @ (p[4:6] - c) + frame[4:6]
+        return out
+
+    def canvas_init(self, yaw: float, n_modes: int) -> np.ndarray:
+        """Initial parameters of a view in the canvas of a box's frontal frame (the same
+        for every face: the canvas is defined by the box)."""
+        face = self.config.reference.face_size
+        frame = self.init_params((0.0, 0.0, face, face), 0.0, 0)
+        return self.to_canvas(self.init_params((0.0, 0.0, face, face), yaw, n_modes), frame)
 
     # ---- initialisation
     def init_params(self, box: Sequence[float], yaw: float, n_modes: int) -> np.ndarray:
@@ -365,6 +408,9 @@ class DRMF:
     def fit(self, image: np.ndarray, box: Sequence[float], fitter: str = "drmf") -> FitResult:
         """Fit the 68 landmarks of the face in ``box``.
 
+        The image is warped once to the canvas of the box (the frontal mean in the box
+        appears at the reference size); every view and iteration reads that HOG map.
+
         Parameters
         ----------
         image : (H, W) or (H, W, 3) uint8
@@ -377,7 +423,8 @@ class DRMF:
         Returns
         -------
         FitResult
-            The best of the three views by score (``"mean-shape"``: the frontal view).
+            The view with the best score (``views.select_after``: views that are not the
+            best after that many iterations stop there); ``"mean-shape"``: the frontal view.
         """
         self._check()
         if fitter not in FITTERS:
@@ -385,48 +432,69 @@ class DRMF:
         box = np.asarray(box, np.float64).ravel()
         if box.shape != (4,) or not np.isfinite(box).all() or box[2] <= 1 or box[3] <= 1:
             raise DataError(f"face box {box.tolist()}: expected (x, y, w, h) with w, h > 1")
-        gray = _gray(image)
+        frame = self.init_params(box, 0.0, 0)
+        fmap = self.features(_gray(image), frame)
         if fitter == "mean-shape":
             view = self.views_[len(self.views_) // 2]
-            p = self.init_params(box, 0.0, 0)
-            regions, _ = self._regions(gray, p)
+            p = self.canvas_init(0.0, 0)
+            regions = gather_regions(fmap, self.pdm_.project(p), self.geometry)
             score = float(view.experts.centre_response(regions).sum())
-            return self._result(p, score, view.name, 0)
-        best: FitResult | None = None
-        for view in self.views_:
-            result = self._fit_drmf(gray, box, view) if fitter == "drmf" else \
-                self._fit_rlms(gray, box, view)
-            if best is None or result.score > best.score:
-                best = result
-        assert best is not None
-        return best
+            return self._result(p, frame, score, view.name, 0)
+        if fitter == "drmf":
+            states = [_FitState(v, self.canvas_init(v.yaw, self.config.cascade.n_nonrigid))
+                      for v in self.views_]
+            n_iter = len(self.views_[0].stage_weights)
+            step = self._drmf_step
+        else:
+            states = [_FitState(v, self.canvas_init(v.yaw, self.pdm_.n_modes))
+                      for v in self.views_]
+            n_iter = len(self.config.rlms.sigmas_px)
+            step = self._rlms_step
+        select = self.config.views.select_after
+        for it in range(n_iter):
+            for state in states:
+                step(fmap, state, it)
+            if it + 1 == select and len(states) > 1:
+                states = [max(states, key=lambda s: s.score)]
+        best = max(states, key=lambda s: s.score)
+        return self._result(best.p, frame, best.score, best.view.name, n_iter)
 
-    def _result(self, p: np.ndarray, score: float, view: str, n_iter: int) -> FitResult:
+    def _result(self, p_canvas: np.ndarray, frame: np.ndarray, score: float, view: str,
+                n_iter: int) -> FitResult:
+        p = self.from_canvas(p_canvas, frame)
         return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
-    def _fit_drmf(self, gray: np.ndarray, box: np.ndarray, view: ViewModel) -> FitResult:
-        p = self.init_params(box, view.yaw, self.config.cascade.n_nonrigid)
-        responses = ref_pts = None
-        prev = p
-        for W, b in zip(view.stage_weights, view.stage_bias, strict=True):
-            regions, ref_pts = self._regions(gray, p)
-            responses = view.experts.responses(regions)
-            prev = p
-            p = compose(p, view.project(responses) @ W + b, self.config.reference.face_size)
-        score = self._score_from_maps(responses, ref_pts, prev, p)
-        return self._result(p, score, view.name, len(view.stage_weights))
+    def _maps(self, fmap: np.ndarray, state: _FitState) -> tuple[np.ndarray, np.ndarray]:
+        pts = self.pdm_.project(state.p)
+        return state.view.experts.responses(gather_regions(fmap, pts, self.geometry)), pts
 
-    def _score_from_maps(self, responses: np.ndarray, ref_pts: np.ndarray, p_maps: np.ndarray,
-                         p_new: np.ndarray) -> float:
-        """Sum of the responses at the points of ``p_new``, read (bilinearly) from the maps
-        computed for ``p_maps`` (no extra feature pass)."""
-        M = np.vstack([self._affine(p_maps), [0.0, 0.0, 1.0]])
-        pts = self.pdm_.project(p_new)
-        in_ref = (np.linalg.solve(M, np.hstack([pts, np.ones((len(pts), 1))]).T).T)[:, :2]
+    def _drmf_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
+        responses, pts = self._maps(fmap, state)
+        view = state.view
+        delta = view.project(responses) @ view.stage_weights[it] + view.stage_bias[it]
+        state.p = compose(state.p, delta, self.config.reference.face_size)
+        state.score = self._score_at(responses, pts, self.pdm_.project(state.p))
+
+    def _rlms_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
+        cfg = self.config
+        sigma = cfg.rlms.sigmas_px[it]
+        responses, pts = self._maps(fmap, state)
+        grid = np.rint(pts)[:, None, :] + self.geometry.offsets()[None]       # (L, W*W, 2)
+        d2 = np.square(grid - pts[:, None, :]).sum(axis=2)
+        w = responses.reshape(len(pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
+        target = (w[:, :, None] * grid).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-12)[:, None]
+        prior = np.concatenate([np.zeros(N_RIGID), cfg.rlms.reg / self.pdm_.eigenvalues])
+        J = self.pdm_.jacobian(state.p)
+        H = J.T @ J + np.diag(prior) + 1e-6 * np.eye(len(state.p))
+        state.p = state.p + np.linalg.solve(H, J.T @ (target - pts).ravel() - prior * state.p)
+        state.score = self._score_at(responses, pts, self.pdm_.project(state.p))
+
+    def _score_at(self, responses: np.ndarray, map_pts: np.ndarray, pts: np.ndarray) -> float:
+        """Sum of the responses at ``pts``, read bilinearly from the maps computed around
+        ``map_pts`` (no extra feature pass); points off the maps read their border."""
         g = self.geometry
-        pos = (in_ref - np.rint(ref_pts)) / g.step + g.window // 2
-        pos = np.clip(pos, 0, g.window - 1)
+        pos = np.clip((pts - np.rint(map_pts)) / g.step + g.window // 2, 0, g.window - 1)
         x0 = np.minimum(np.floor(pos).astype(int), g.window - 2)
         f = pos - x0
         lm = np.arange(len(pts))
@@ -436,33 +504,6 @@ class DRMF:
                + r[lm, x0[:, 1] + 1, x0[:, 0]] * (1 - f[:, 0]) * f[:, 1]
                + r[lm, x0[:, 1] + 1, x0[:, 0] + 1] * f[:, 0] * f[:, 1])
         return float(val.sum())
-
-    def _fit_rlms(self, gray: np.ndarray, box: np.ndarray, view: ViewModel) -> FitResult:
-        cfg = self.config
-        g = self.geometry
-        p = self.init_params(box, view.yaw, self.pdm_.n_modes)
-        offsets = g.offsets()
-        prior = np.concatenate([np.zeros(N_RIGID), cfg.rlms.reg / self.pdm_.eigenvalues])
-        responses = ref_pts = None
-        prev = p
-        for sigma in cfg.rlms.sigmas_px:
-            regions, ref_pts = self._regions(gray, p)
-            responses = view.experts.responses(regions)
-            grid = np.rint(ref_pts)[:, None, :] + offsets[None]       # (L, W*W, 2)
-            d2 = np.square(grid - ref_pts[:, None, :]).sum(axis=2)
-            w = responses.reshape(len(ref_pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
-            target = (w[:, :, None] * grid).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-12)[
-                :, None]
-            v = (target - ref_pts).ravel()
-            p_ref = self._ref_params(p)
-            J = self.pdm_.jacobian(p_ref)
-            H = J.T @ J + np.diag(prior) + 1e-6 * np.eye(len(p))
-            step = np.linalg.solve(H, J.T @ v - prior * p_ref)
-            step[0] /= cfg.reference.face_size
-            prev = p
-            p = compose(p, step, cfg.reference.face_size)
-        score = self._score_from_maps(responses, ref_pts, prev, p)
-        return self._result(p, score, view.name, len(cfg.rlms.sigmas_px))
 
     # ---- persistence
     def to_artefact(self) -> Artefact:
@@ -705,21 +746,28 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     if len(members) * n_per > c.max_samples:
         n_per = max(1, c.max_samples // len(members))
     owners = np.repeat(np.arange(len(members)), n_per)
+    image_of = np.array([members[j].image for j in owners])
     from frogcli.io.landmarks import landmark_box
 
     boxes = [landmark_box(s.points) for s in members]
 
-    def perturb(j: int) -> np.ndarray:
-        base = model.init_params(boxes[j], yaw, k)
-        delta = np.zeros(N_RIGID + k)
+    frontal_canvas = model.canvas_init(yaw, k)
+
+    def perturb(j: int) -> tuple[np.ndarray, np.ndarray]:
+        """A perturbed frame (the canvas a detector's box would give) and the view's
+        initial parameters in it, as at test time plus non-rigid noise."""
+        delta = np.zeros(N_RIGID)
         delta[0] = rng.uniform(-c.scale, c.scale)
         delta[3] = np.radians(rng.uniform(-c.rotation_deg, c.rotation_deg))
         delta[4:6] = rng.uniform(-c.translation_px, c.translation_px, 2)
-        delta[N_RIGID:] = rng.normal(0.0, c.nonrigid_sd, k) * np.sqrt(
-            model.pdm_.eigenvalues[:k])
-        return compose(base, delta, cfg.reference.face_size)
+        frame = compose(model.init_params(boxes[j], 0.0, 0), delta, cfg.reference.face_size)
+        p0 = frontal_canvas.copy()
+        p0[N_RIGID:] += rng.normal(0.0, c.nonrigid_sd, k) * np.sqrt(model.pdm_.eigenvalues[:k])
+        return frame, p0
 
-    params = [perturb(j) for j in owners]
+    drawn = [perturb(j) for j in owners]
+    frames = [f for f, _ in drawn]
+    params = [p0 for _, p0 in drawn]
     stages_w, stages_b, stage_metrics = [], [], []
     pca = None
     face = cfg.reference.face_size
@@ -727,42 +775,43 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
         resp = np.empty((len(params), n_lm, g.window, g.window), np.float32)
         for i, (j, p) in enumerate(zip(owners, params, strict=True)):
             s = members[j]
-            regions, _ = model._regions(images[s.image], p, s.flip_width)
-            resp[i] = experts.responses(regions)
+            fmap = model.features(images[s.image], frames[i], s.flip_width)
+            resp[i] = experts.responses(gather_regions(fmap, model.pdm_.project(p), g))
             report(f"{name}: stage {stage + 1} responses", i + 1, len(params))
         if pca is None:
             pca = _fit_dictionary(resp, cfg.dictionary, rng)
         view = ViewModel(name, yaw, experts, *pca, np.zeros((0, 1, 1)), np.zeros((0, 1)))
         X = view.project(resp).astype(np.float64)
-        Y = np.stack([update_target(p, members[j].p_reg, face)
-                      for j, p in zip(owners, params, strict=True)])
-        W, b = _fit_regressor(X, Y, c, cfg.seed)
+        Y = np.stack([update_target(p, model.to_canvas(members[j].p_reg, frames[i]), face)
+                      for i, (j, p) in enumerate(zip(owners, params, strict=True))])
+        W, b, alpha = _fit_regressor(X, Y, c, cfg.seed, image_of)
         stages_w.append(W)
         stages_b.append(b)
-        before = _rmse(model, params, owners, members)
+        before = _rmse(model, params, frames, owners, members)
         params = [compose(p, x @ W + b, face) for p, x in zip(params, X, strict=True)]
-        after = _rmse(model, params, owners, members)
+        after = _rmse(model, params, frames, owners, members)
         converged = np.flatnonzero(after < c.converged_rmse_px)
         stage_metrics.append({"samples": len(params), "rmse_before_px": float(before.mean()),
-                              "rmse_after_px": float(after.mean()),
+                              "rmse_after_px": float(after.mean()), "alpha": alpha,
                               "converged": len(converged)})
         if stage + 1 < c.n_stages:
             for i in converged:  # Algorithm 1: converged samples leave, fresh ones replace them
-                params[i] = perturb(int(owners[i]))
+                frames[i], params[i] = perturb(int(owners[i]))
     view = ViewModel(name, yaw, experts, pca[0], pca[1], pca[2], np.stack(stages_w),
                      np.stack(stages_b))
     return view, {"n_samples": len(members), "n_expert_samples": n_exp,
                   "n_components_mean": float(pca[2].mean()), "stages": stage_metrics}
 
 
-def _rmse(model: DRMF, params: list[np.ndarray], owners: np.ndarray,
+def _rmse(model: DRMF, params: list[np.ndarray], frames: list[np.ndarray], owners: np.ndarray,
           members: list[_Sample]) -> np.ndarray:
     """RMSE of each sample's shape to its true points, in reference-frame pixels."""
     face = model.config.reference.face_size
     out = np.empty(len(params))
     for i, (j, p) in enumerate(zip(owners, params, strict=True)):
-        d = model.pdm_.project(p) - members[j].points
-        out[i] = np.sqrt(np.square(d).sum(axis=1).mean()) * face / p[0]
+        p_img = model.from_canvas(p, frames[i])
+        d = model.pdm_.project(p_img) - members[j].points
+        out[i] = np.sqrt(np.square(d).sum(axis=1).mean()) * face / p_img[0]
     return out
 
 
@@ -789,18 +838,23 @@ def _fit_dictionary(resp: np.ndarray, cfg: DictionaryConfig, rng: np.random.Gene
     return mean.astype(np.float32), components.astype(np.float32), np.array(counts)
 
 
-def _fit_regressor(X: np.ndarray, Y: np.ndarray, cfg: CascadeConfig, seed: int
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Linear map ``Y ~ X @ W + b`` by ridge (closed form) or a linear SVR per output."""
-    x_mean, y_mean = X.mean(axis=0), Y.mean(axis=0)
-    Xc, Yc = X - x_mean, Y - y_mean
-    if cfg.regressor == "ridge":
-        G = Xc.T @ Xc
-        lam = cfg.alpha * np.trace(G) / len(G)
-        W = np.linalg.solve(G + lam * np.eye(len(G)), Xc.T @ Yc)
-    else:
+def _fit_regressor(X: np.ndarray, Y: np.ndarray, cfg: CascadeConfig, seed: int,
+                   groups: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Linear map ``Y ~ X @ W + b``: ridge (closed form) or a linear SVR per output.
+
+    The ridge weight is chosen from ``cfg.alphas`` (relative to the mean eigenvalue of
+    ``X^T X``) by the standardised error on a fifth of the images held out (``groups``
+    gives each row's image), then the map is refitted on all rows.
+
+    Returns
+    -------
+    W : (D, P) float, b : (P,) float, alpha : float (the chosen one; 0 for SVR)
+    """
+    if cfg.regressor == "svr":
         from sklearn.svm import LinearSVR
 
+        x_mean, y_mean = X.mean(axis=0), Y.mean(axis=0)
+        Xc, Yc = X - x_mean, Y - y_mean
         scale = Yc.std(axis=0) + 1e-12
         W = np.empty((X.shape[1], Y.shape[1]))
         for o in range(Y.shape[1]):
@@ -808,4 +862,27 @@ def _fit_regressor(X: np.ndarray, Y: np.ndarray, cfg: CascadeConfig, seed: int
                             dual=False, fit_intercept=False, random_state=seed, max_iter=2000)
             svr.fit(Xc, Yc[:, o] / scale[o])
             W[:, o] = svr.coef_ * scale[o]
-    return W, y_mean - x_mean @ W
+        return W, y_mean - x_mean @ W, 0.0
+    held = (groups % 5) == 0
+    alpha = cfg.alphas[0]
+    if len(cfg.alphas) > 1 and held.any() and (~held).sum() > 1:
+        Xt, Yt = X[~held], Y[~held]
+        xm, ym = Xt.mean(axis=0), Yt.mean(axis=0)
+        G = (Xt - xm).T @ (Xt - xm)
+        evals, evecs = np.linalg.eigh(G)
+        proj = evecs.T @ ((Xt - xm).T @ (Yt - ym))
+        Xh, Yh = X[held] - xm, Y[held] - ym
+        sd = Y.std(axis=0) + 1e-12
+        best = np.inf
+        for a in cfg.alphas:
+            lam = a * max(evals.mean(), 1e-12)
+            W = evecs @ (proj / (np.maximum(evals, 0.0) + lam)[:, None])
+            err = float(np.square((Xh @ W - Yh) / sd).mean())
+            if err < best:
+                best, alpha = err, a
+    x_mean, y_mean = X.mean(axis=0), Y.mean(axis=0)
+    Xc, Yc = X - x_mean, Y - y_mean
+    G = Xc.T @ Xc
+    lam = alpha * max(np.trace(G) / len(G), 1e-12)
+    W = np.linalg.solve(G + lam * np.eye(len(G)), Xc.T @ Yc)
+    return W, y_mean - x_mean @ W, float(alpha)

@@ -14,7 +14,7 @@ from frogcli.cli import app
 from frogcli.config import config_to_dict, default_config_path, load_config
 from frogcli.errors import ArtefactError, ConfigError, DataError
 from frogcli.io.artefacts import Artefact, write_artefact
-from frogcli.io.images import write_image
+from frogcli.io.images import read_image, write_image
 from frogcli.io.landmarks import FaceRecord, landmark_box, write_pts
 from frogcli.models.drmf import (
     DRMF,
@@ -66,7 +66,7 @@ def test_tiny_training_beats_the_mean_shape_on_held_out_faces(tiny) -> None:
     model, test, _ = tiny
     errors: dict[str, list[float]] = {"mean-shape": [], "drmf": [], "rlms": []}
     for rec in test:
-        image = np.asarray(__import__("cv2").imread(str(rec.image_path), 0))
+        image = read_image(rec.image_path, gray=True)
         box = landmark_box(rec.points)
         for fitter in errors:
             result = model.fit(image, box, fitter)
@@ -79,7 +79,7 @@ def test_tiny_training_beats_the_mean_shape_on_held_out_faces(tiny) -> None:
 
 
 def test_training_is_deterministic(tiny, tmp_path: Path) -> None:
-    model, _, root = tiny
+    _, _, root = tiny
     from frogcli.io.landmarks import load_face_set
 
     records = load_face_set([root / "train"])
@@ -99,7 +99,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     back = DRMF.load(path)
     assert [v.name for v in back.views_] == ["left", "frontal", "right"]
     assert back.config == model.config
-    image = np.asarray(__import__("cv2").imread(str(test[0].image_path), 0))
+    image = read_image(test[0].image_path, gray=True)
     box = landmark_box(test[0].points)
     a, b = model.fit(image, box), back.fit(image, box)
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
@@ -126,7 +126,7 @@ def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:
 
 
 def test_fit_rejects_bad_input(tiny) -> None:
-    model, test, _ = tiny
+    model, _, _ = tiny
     image = np.zeros((50, 50), np.uint8)
     with pytest.raises(DataError, match="face box"):
         model.fit(image, (0, 0, 0, 10))

@@ -29,7 +29,7 @@ experts:
 dictionary:
   variance: 0.85
   max_samples: 3000
-# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C; Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
+# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
 cascade:
   n_stages: 4
   n_nonrigid: 10
@@ -41,12 +41,13 @@ cascade:
   - 10.0
   - 100.0
   svr_C: 0.1
+  svr_epsilon: 0.1
   n_perturbations: 5
   translation_px: 10.0
   rotation_deg: 5.0
   scale: 0.1
   nonrigid_sd: 0.5
-  converged_rmse_px: 2.5
+  converged_rmse_px: 1.5
   max_samples: 16000
 # three view models by yaw: centres (deg; left, frontal, right) and half width of each view's training range (deg)
 views:

@@ -175,6 +175,13 @@ def test_train_drmf_cli(tiny, tmp_path: Path) -> None:
     assert DRMF.load(out).metrics_["views"]["frontal"]["stages"]
     again = runner.invoke(app, args + sets)
     assert again.exit_code == 2 and "exists" in again.output
+    held = runner.invoke(app, ["train-drmf", "--data", str(root / "train"), "-o",
+                               str(tmp_path / "h.h5"), "--holdout", "0.3", "-q", *sets])
+    assert held.exit_code == 0, held.output
+    listed = (tmp_path / "h-val.txt").read_text().split()
+    model = DRMF.load(tmp_path / "h.h5")
+    assert len(listed) == model.provenance_["holdout"]["n_faces"] > 0
+    assert all(is_validation(Path(p), 0.3, 0) for p in listed)
     missing = runner.invoke(app, ["train-drmf", "--data", str(tmp_path / "nope"), "-o",
                                   str(tmp_path / "x.h5")])
     assert missing.exit_code == 2 and "does not exist" in missing.output

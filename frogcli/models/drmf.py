@@ -105,12 +105,13 @@ class CascadeConfig:
     regressor: Literal["ridge", "svr"] = "ridge"
     alphas: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
     svr_C: float = 0.1
+    svr_epsilon: float = 0.1
     n_perturbations: int = 5
     translation_px: float = 10.0
     rotation_deg: float = 5.0
     scale: float = 0.1
     nonrigid_sd: float = 0.5
-    converged_rmse_px: float = 2.5
+    converged_rmse_px: float = 1.5
     max_samples: int = 16000
 
 
@@ -714,6 +715,8 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     cfg = model.config
     g = model.geometry
     # ---- patch experts at the true points
+    from frogcli.io.landmarks import landmark_box
+
     n_exp = min(len(members), cfg.experts.max_samples)
     chosen = np.sort(rng.choice(len(members), n_exp, replace=False))
     offsets = g.offsets()
@@ -724,8 +727,9 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     centre = np.full((n_lm, 1), (g.window * g.window) // 2)
     for row, j in enumerate(chosen):
         s = members[j]
-        p = s.p_full
-        fmap = model._hog(model._warp(images[s.image], p, s.flip_width))
+        # the canvas the fitter will see for this face: its box's frame (upright, box scale)
+        p = model.init_params(landmark_box(s.points), 0.0, 0)
+        fmap = model.features(images[s.image], p, s.flip_width)
         M = np.vstack([model._affine(p), [0.0, 0.0, 1.0]])
         ref_true = np.linalg.solve(M, np.hstack([s.points, np.ones((n_lm, 1))]).T).T[:, :2]
         regions = gather_regions(fmap, ref_true, g)
@@ -747,7 +751,6 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
         n_per = max(1, c.max_samples // len(members))
     owners = np.repeat(np.arange(len(members)), n_per)
     image_of = np.array([members[j].image for j in owners])
-    from frogcli.io.landmarks import landmark_box
 
     boxes = [landmark_box(s.points) for s in members]
 
@@ -858,8 +861,8 @@ def _fit_regressor(X: np.ndarray, Y: np.ndarray, cfg: CascadeConfig, seed: int,
         scale = Yc.std(axis=0) + 1e-12
         W = np.empty((X.shape[1], Y.shape[1]))
         for o in range(Y.shape[1]):
-            svr = LinearSVR(C=cfg.svr_C, epsilon=0.0, loss="squared_epsilon_insensitive",
-                            dual=False, fit_intercept=False, random_state=seed, max_iter=2000)
+            svr = LinearSVR(C=cfg.svr_C, epsilon=cfg.svr_epsilon, loss="epsilon_insensitive",
+                            dual=True, fit_intercept=False, random_state=seed, max_iter=5000)
             svr.fit(Xc, Yc[:, o] / scale[o])
             W[:, o] = svr.coef_ * scale[o]
         return W, y_mean - x_mean @ W, 0.0

@@ -30,8 +30,8 @@ from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, re
 from frogcli.io.atomic import atomic_dir, check_writable
 from frogcli.io.images import is_image_path, read_image
 from frogcli.io.landmarks import (
-    LANDMARK_SUFFIXES,
     FaceRecord,
+    find_landmark_file,
     is_landmark_xml,
     landmark_box,
     load_face_set,
@@ -407,8 +407,7 @@ def _recognise(path: Path) -> bool:
     if not path.is_dir():
         return False
     for child in path.iterdir():
-        if child.suffix.lower() in LANDMARK_SUFFIXES and any(
-                is_image_path(p) for p in path.glob(f"{child.stem}.*")):
+        if is_image_path(child) and find_landmark_file(child) is not None:
             return True
         if child.suffix.lower() == ".xml" and is_landmark_xml(child):
             return True

@@ -10,8 +10,8 @@ faces. The box is the tight landmark box (``--init gt-box``). Reported per face,
   iterations): warp + dense HOG once per face ("features"), patch-expert response maps
   ("responses"), PCA projection + regression + update + score ("regression"), and the rest
   (initialisation);
-- the share of the time spent in Python (everything but the numpy/OpenCV calls) from a
-  cProfile of the same fits;
+- the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
+  interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
 - peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
   over the same canvas, once per face like ours), the mean-shape baseline (warp + HOG +
   one response pass: the floor of any fitter here), and the RLMS fitter.
@@ -84,7 +84,12 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
 
 
 def _python_share(model: DRMF, faces: list) -> float:
-    """Share of fit time not spent inside numpy / OpenCV / BLAS calls (cProfile)."""
+    """Share of fit time spent in frogcli's own Python frames (cProfile ``tottime``).
+
+    That is the interpreter running our code plus the numpy indexing and arithmetic operators
+    it executes inline (they have no frame of their own), so it is an upper bound of the pure
+    Python overhead; the rest is inside numpy / OpenCV / BLAS functions.
+    """
     prof = cProfile.Profile()
     prof.enable()
     for gray, box in faces:
@@ -92,11 +97,9 @@ def _python_share(model: DRMF, faces: list) -> float:
     prof.disable()
     stats = pstats.Stats(prof)
     total = stats.total_tt  # type: ignore[attr-defined]
-    native = 0.0
-    for (filename, _, _), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore
-        if filename == "~" or "numpy" in filename or "cv2" in filename:
-            native += tottime
-    return 1.0 - native / total if total else 0.0
+    ours = sum(tottime for (filename, _, _), (_, _, tottime, _, _)
+               in stats.stats.items() if "frogcli" in filename)  # type: ignore[attr-defined]
+    return ours / total if total else 0.0
 
 
 def main() -> None:
@@ -141,7 +144,8 @@ def main() -> None:
         ms = seconds / n * 1e3
         print(f"  {stage:<11} {ms:7.2f} ms/face  ({ms / (staged / n * 1e3):5.1%})")
     print(f"  total       {drmf_ms:7.2f} ms/face  (target <= 20 ms)")
-    print(f"  share of fit time spent in Python (not numpy/OpenCV): {share:.0%}")
+    print(f"  share of fit time in frogcli's Python frames (cProfile; includes inline numpy "
+          f"indexing): {share:.0%}")
     print("peers in the same run:")
     print(f"  OpenCV HOGDescriptor on the {size}x{size} canvas: {cv_hog:7.2f} ms/face "
           f"(our features / OpenCV HOG = {clock['features'] / n * 1e3 / cv_hog:.2f})")

@@ -42,7 +42,7 @@ cascade:
   - 100.0
   svr_C: 0.1
   svr_epsilon: 0.1
-  n_perturbations: 5
+  n_perturbations: 4
   translation_px: 10.0
   rotation_deg: 5.0
   scale: 0.1

@@ -92,6 +92,15 @@ def test_vectorised_responses_equal_the_reference() -> None:
     np.testing.assert_allclose(fast.reshape(5, -1), ref, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(experts.centre_response(regions),
                                experts.responses(regions)[:, 3, 3], rtol=1e-5)
+    # the two gather paths (inside: slices; at the border: clipped indices) agree
+    inside = rng.uniform(25, 35, (5, 2))
+    clipped = gather_regions(fmap, inside, g)
+    h, w = fmap.shape[:2]
+    grid = (np.arange(g.region) - (g.region - 1) // 2) * g.step
+    c = np.rint(inside).astype(int)
+    ref_regions = fmap[np.clip(c[:, 1, None] + grid, 0, h - 1)[:, :, None],
+                       np.clip(c[:, 0, None] + grid, 0, w - 1)[:, None, :]]
+    np.testing.assert_array_equal(clipped, ref_regions)
     # and a descriptor is the HOG sampled at the cell centres around the point
     x, y = np.rint(pts[0]).astype(int)
     x, y = np.clip(x, 12, 57), np.clip(y, 12, 47)

@@ -106,7 +106,7 @@ class CascadeConfig:
     alphas: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
     svr_C: float = 0.1
     svr_epsilon: float = 0.1
-    n_perturbations: int = 5
+    n_perturbations: int = 4
     translation_px: float = 10.0
     rotation_deg: float = 5.0
     scale: float = 0.1

@@ -87,8 +87,14 @@ def gather_regions(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry
     """
     h, w = fmap.shape[:2]
     half = (geometry.region - 1) // 2
-    grid = (np.arange(geometry.region) - half) * geometry.step
+    step = geometry.step
     centre = np.rint(points).astype(np.int64)
+    lo = centre - half * step
+    span = (geometry.region - 1) * step
+    if lo.min() >= 0 and (lo[:, 0] + span).max() < w and (lo[:, 1] + span).max() < h:
+        # all inside: strided slices (a loop over landmarks, not pixels) beat fancy indexing
+        return np.stack([fmap[y:y + span + 1:step, x:x + span + 1:step] for x, y in lo])
+    grid = (np.arange(geometry.region) - half) * step
     xs = np.clip(centre[:, 0, None] + grid, 0, w - 1)
     ys = np.clip(centre[:, 1, None] + grid, 0, h - 1)
     return fmap[ys[:, :, None], xs[:, None, :]]
@@ -189,16 +195,16 @@ class PatchExperts:
         g = self.geometry
         n_lm, size = regions.shape[0], regions.shape[1]
         taps = g.patch_cells * g.patch_cells
-        # contract the channels for every tap at every region position (one batched matmul),
-        # then add the taps' shifted maps
-        kernel = self.weights_.reshape(n_lm, taps, g.n_bins).transpose(0, 2, 1)
-        z = np.matmul(regions.reshape(n_lm, size * size, g.n_bins), kernel)
-        z = z.reshape(n_lm, size, size, g.patch_cells, g.patch_cells)
+        # contract the channels for every tap at every region position (one batched matmul,
+        # taps first so that each tap's map is contiguous), then add the shifted tap maps
+        kernel = self.weights_.reshape(n_lm, taps, g.n_bins)
+        flat = np.ascontiguousarray(regions.reshape(n_lm, size * size, g.n_bins)
+                                    .transpose(0, 2, 1))
+        z = np.matmul(kernel, flat).reshape(n_lm, g.patch_cells, g.patch_cells, size, size)
         out = np.repeat(self.bias_[:, None, None], g.window, axis=1).repeat(g.window, axis=2)
         for i in range(g.patch_cells):
             for j in range(g.patch_cells):
-                out += z[:, i * g.tap: i * g.tap + g.window, j * g.tap: j * g.tap + g.window,
-                         i, j]
+                out += z[:, i, j, i * g.tap: i * g.tap + g.window, j * g.tap: j * g.tap + g.window]
         return out
 
     def responses(self, regions: np.ndarray) -> np.ndarray:

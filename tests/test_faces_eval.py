@@ -87,6 +87,7 @@ class _Result:
     points: np.ndarray
     view: str = "frontal"
     score: float = 1.0
+    n_iter: int = 1
 
 
 class _FakeDetector:
@@ -166,7 +167,12 @@ def test_detector_misses_are_failures_not_dropped(records) -> None:
     s = ev.summary()
     assert s["n_faces"] == 18 and s["n_detector_misses"] == int(misses.sum())
     assert s["fitters"][0]["failure_rate"] >= misses.mean()
-    assert model.calls.count("drmf") == int((~misses).sum())
+    # Each detected face is fitted, then re-fitted once from its fitted points' box.
+    assert model.calls.count("drmf") == 2 * int((~misses).sum())
+    assert s["detector_refits"] == 1
+    once = _FakeModel(records)
+    evaluate_faces(once, records, ["drmf"], "detector", refits=0)
+    assert once.calls.count("drmf") == int((~misses).sum())
 
 
 def test_detector_init_needs_a_detector(records) -> None:
@@ -280,3 +286,24 @@ def test_eval_cli_model_of_another_format(tmp_path: Path) -> None:
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "'orientation-experts'" in lines[0] and "'drmf'" in lines[0]
     assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
+    """The issue's bar on the held-out faces (split by image, seeded): DRMF beats RLMS and
+    the mean shape, mean NME (inter-pupil) and AUC (inter-ocular) as measured when shipped."""
+    from frogcli.models.drmf import DEFAULT_MODEL, DRMF, is_validation
+
+    if not DEFAULT_MODEL.is_file():
+        pytest.skip("no shipped model (make models)")
+    faces = load_face_set([shared_data / "faces" / "train" / d for d in ("lfpw", "helen",
+                                                                          "afw")])
+    val = [r for r in faces if is_validation(r.image_path, 0.1, 0)]
+    assert len(val) == 191
+    ev = evaluate_faces(DRMF.load("default"), val, ["drmf", "rlms", "mean-shape"],
+                        "gt-box", "inter-pupil", 68)
+    drmf, rlms, mean = (s.summary() for s in ev.scores)
+    assert drmf["nme_mean"] < rlms["nme_mean"] < mean["nme_mean"]
+    assert drmf["nme_mean"] <= 0.075
+    assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.35

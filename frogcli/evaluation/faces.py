@@ -38,6 +38,7 @@ from frogcli.io.landmarks import (
     select_points,
 )
 from frogcli.pipelines.face_detect import match_detection
+from frogcli.pipelines.faces import fit_detected
 
 KIND = "face-landmarks"
 NORMS = ("inter-ocular", "inter-pupil", "diagonal")
@@ -154,7 +155,8 @@ class FitterScores:
     errors : (N,) float
         NME per face (``inf`` for a detector miss).
     ms : (N,) float
-        Fitting time per face, milliseconds (NaN for a miss).
+        Fitting time per face (all its fits, re-fits included), milliseconds (NaN for a
+        miss).
     views : list of str
     points : (N, 68, 2) float
         Fitted shapes (NaN for a miss).
@@ -205,6 +207,7 @@ class FaceEvaluation:
     detect_ms: float
     scores: list[FitterScores] = field(default_factory=list)
     seconds: float = 0.0
+    refits: int = 0
 
     def rescored(self, norm: str, n_points: int) -> FaceEvaluation:
         """The same fits scored with another normalisation or point set (no refitting)."""
@@ -213,7 +216,7 @@ class FaceEvaluation:
         scores = [FitterScores(s.fitter, nme(s.points, gt, norm, n_points), s.ms, s.views,
                                s.points) for s in self.scores]
         return FaceEvaluation(self.records, norm, n_points, self.init, self.detected,
-                              self.detect_ms, scores, self.seconds)
+                              self.detect_ms, scores, self.seconds, self.refits)
 
     def summary(self) -> dict[str, Any]:
         """``{"norm", "points", "n_faces", "fitters": [...]}`` plus init, misses, time."""
@@ -223,6 +226,7 @@ class FaceEvaluation:
             "init": self.init,
             "n_detector_misses": int(np.sum(~self.detected)),
             "detect_ms_per_image": None if np.isnan(self.detect_ms) else self.detect_ms,
+            "detector_refits": self.refits,
             "seconds": self.seconds,
         }
 
@@ -244,7 +248,7 @@ def check_options(fitters: Sequence[str], init: str, norm: str, n_points: int) -
 
 def evaluate_faces(model: FaceFitter, records: Sequence[FaceRecord],
                    fitters: Sequence[str] = ("drmf",), init: str = "gt-box",
-                   norm: str = "inter-ocular", n_points: int = 68,
+                   norm: str = "inter-ocular", n_points: int = 68, refits: int = 1,
                    progress: Callable[[int, int], None] | None = None) -> FaceEvaluation:
     """Fit every face with every fitter and score it.
 
@@ -259,6 +263,9 @@ def evaluate_faces(model: FaceFitter, records: Sequence[FaceRecord],
         it (IoU >= 0.3); a face without one is a failure.
     norm : {"inter-ocular", "inter-pupil", "diagonal"}
     n_points : {68, 66, 49}
+    refits : int
+        With ``init="detector"``: re-fits from the box of the fitted points, as ``frog fit``
+        does (see :func:`frogcli.pipelines.faces.fit_detected`).
     progress : callable(done, total), optional
 
     Returns
@@ -310,7 +317,8 @@ def evaluate_faces(model: FaceFitter, records: Sequence[FaceRecord],
         if np.isfinite(boxes[i]).all():
             for f in fitters:
                 t0 = time.perf_counter()
-                result = model.fit(image, tuple(boxes[i]), fitter=f)
+                result = model.fit(image, tuple(boxes[i]), fitter=f) if init == "gt-box" \
+                    else fit_detected(model, image, boxes[i], f, refits)
                 ms[f][i] = 1000.0 * (time.perf_counter() - t0)
                 points[f][i] = result.points
                 views[f][i] = result.view
@@ -318,7 +326,8 @@ def evaluate_faces(model: FaceFitter, records: Sequence[FaceRecord],
     evaluation = FaceEvaluation(
         records=records, norm=norm, n_points=n_points, init=init,
         detected=np.isfinite(boxes).all(axis=1),
-        detect_ms=1000.0 * detect_seconds / n_images if n_images else float("nan"))
+        detect_ms=1000.0 * detect_seconds / n_images if n_images else float("nan"),
+        refits=refits if init == "detector" else 0)
     for f in fitters:
         evaluation.scores.append(FitterScores(
             fitter=f, errors=nme(points[f], gt, norm, n_points), ms=ms[f], views=views[f],

@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -256,10 +256,43 @@ def check_fit_options(output: Path, init: str, fitter: str, n_points: int,
                                 "replace it")
 
 
+def fit_detected(model: Any, image: np.ndarray, box: Sequence[float], fitter: str = "drmf",
+                 refits: int = 1) -> Any:
+    """Fit a face from a detector box, then again from the tight box of the fitted points.
+
+    A detector's box (mapped to a landmark box) is off by a tenth of the face or so, more
+    than the model was trained to recover from; the box of a first fit's points is much
+    closer to the true landmark box. On the validation faces one re-fit cut the failures
+    (NME > 0.08) from detector boxes by about a third; from true landmark boxes it does not
+    help, so it is only used for detections.
+
+    Parameters
+    ----------
+    model : DRMF
+    image : (H, W) or (H, W, 3) uint8
+    box : (x, y, w, h)
+        The detector's landmark box, pixels.
+    fitter : str
+    refits : int
+        Re-fits after the first fit (0: fit once).
+
+    Returns
+    -------
+    FitResult
+        Of the last fit (``n_iter`` counts the iterations of all fits).
+    """
+    result = model.fit(image, tuple(box), fitter=fitter)
+    total = result.n_iter
+    for _ in range(refits):
+        result = model.fit(image, landmark_box(result.points), fitter=fitter)
+        total += result.n_iter
+    return replace(result, n_iter=total) if is_dataclass(result) else result
+
+
 def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
                boxes_file: Path | None = None, init: str = "detector", fitter: str = "drmf",
                n_points: int = 68, annotate: bool = False, force: bool = False,
-               progress: Callable[[int, int], None] | None = None) -> FitRun:
+               refits: int = 1, progress: Callable[[int, int], None] | None = None) -> FitRun:
     """Fit the faces of images and write ``.pts``, JSON and (optionally) annotated images.
 
     Parameters
@@ -279,6 +312,9 @@ def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
     annotate : bool
         Also write ``annotated/NAME.jpg`` with the points, the box and a pose axis.
     force : bool
+    refits : int
+        Re-fits of a detected face from the box of its fitted points (see
+        :func:`fit_detected`); boxes from ``--boxes`` or ``gt-box`` are fitted once.
     progress : callable(done, total), optional
 
     Returns
@@ -321,10 +357,12 @@ def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
                 if not boxes:
                     faces.note = "no face found by the detector"
             boxes = sorted(boxes, key=lambda b: b[0])
+            detected = table is None and init == "detector"
             for k, box in enumerate(boxes):
                 name = image_path.stem if len(boxes) == 1 else f"{image_path.stem}_{k + 1}"
-                faces.faces.append(FittedFace(name, tuple(box), model.fit(image, box,
-                                                                          fitter=fitter)))
+                result = fit_detected(model, image, box, fitter, refits) if detected else \
+                    model.fit(image, tuple(box), fitter=fitter)
+                faces.faces.append(FittedFace(name, tuple(box), result))
             files += _write_image_outputs(tmp, faces, image, fitter, n_points, annotate,
                                           init if table is None else "boxes")
             run_images.append(faces)

@@ -37,6 +37,9 @@ def register(app: typer.Typer) -> None:
                                    "(regularised landmark mean-shift baseline) or mean-shape."),
         points: int = typer.Option(68, "--points", help="Points per face in the outputs: 68, "
                                    "or 66 (inner mouth corners 60 and 64 dropped)."),
+        refits: int = typer.Option(1, "--refits", min=0, help="Re-fits of a detected face "
+                                   "from the box of its fitted points (detector boxes are "
+                                   "rougher than landmark boxes)."),
         annotate: bool = typer.Option(False, "--annotate", help="Also write annotated/NAME.jpg "
                                       "with the points, the box and a pose axis."),
         force: bool = ForceOption,
@@ -55,7 +58,7 @@ def register(app: typer.Typer) -> None:
         with console.progress("fitting faces") as progress:
             run = fit_images(drmf, inputs, output, boxes_file=boxes, init=init, fitter=fitter,
                              n_points=points, annotate=annotate, force=force,
-                             progress=progress)
+                             refits=refits, progress=progress)
         for image in run.without_face:
             console.warn(f"{image.image_path}: {image.note}")
         if json_out:

@@ -305,5 +305,5 @@ def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
                         "gt-box", "inter-pupil", 68)
     drmf, rlms, mean = (s.summary() for s in ev.scores)
     assert drmf["nme_mean"] < rlms["nme_mean"] < mean["nme_mean"]
-    assert drmf["nme_mean"] <= 0.075
-    assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.35
+    assert drmf["nme_mean"] <= 0.072       # 0.0692 when shipped (b77b858)
+    assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.40  # 0.414

@@ -123,7 +123,8 @@ def test_write_pts_needs_force(tmp_path: Path) -> None:
     ("version: 1\nn_points: 68\n", "no '{' line"),
     ("version: 1\nn_points: 2\n{\n1 2\n3 4\n", "line 5: the .pts points do not end"),
     ("version: 1\nn_points: 2\n{\n1 2\n3 four\n}\n", "line 5: expected 'x y'"),
-    ("version: 1\nn_points: 3\n{\n1 2\n3 4\n}\n", "n_points 3 but there are 2"),
+    ("version: 1\nn_points: 3\n{\n1 2\n3 4\n}\n", "line 6: header says n_points 3 but the "
+                                                "points end after 2"),
     ("version: 1\nn_points: x\n{\n1 2\n}\n", "line 2: n_points 'x'"),
 ])
 def test_broken_pts_names_file_and_line(tmp_path: Path, text: str, fragment: str) -> None:

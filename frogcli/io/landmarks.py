@@ -135,10 +135,10 @@ def _read_pts(path: Path) -> np.ndarray:
     rows = [(i + 1, line.strip()) for i, line in enumerate(lines) if line.strip()]
     if not rows:
         raise DataError(f"{path} is empty: expected iBUG .pts points")
-    expected = None
+    expected = close_line = None
     first = rows[0][1].lower()
     if first.startswith("version") or first.startswith("n_points") or first == "{":
-        expected, rows = _parse_pts_header(path, rows)
+        expected, rows, close_line = _parse_pts_header(path, rows)
     points = np.empty((len(rows), 2), dtype=np.float64)
     for k, (lineno, text) in enumerate(rows):
         fields = text.split()
@@ -152,14 +152,18 @@ def _read_pts(path: Path) -> np.ndarray:
     if not np.all(np.isfinite(points)):
         raise DataError(f"{path}: a point is not finite: fix the file")
     if expected is not None and len(points) != expected:
-        raise DataError(f"{path}: header says n_points {expected} but there are "
-                        f"{len(points)} points: fix the header or the points")
+        raise DataError(f"{path} line {close_line}: header says n_points {expected} but the "
+                        f"points end after {len(points)}: fix the header or the points")
     return points - 1.0
 
 
 def _parse_pts_header(path: Path, rows: list[tuple[int, str]]
-                      ) -> tuple[int | None, list[tuple[int, str]]]:
-    """Split ``version: 1 / n_points: N / { … }`` from the point rows."""
+                      ) -> tuple[int | None, list[tuple[int, str]], int]:
+    """Split ``version: 1 / n_points: N / { … }`` from the point rows.
+
+    Returns the header's point count (``None`` without ``n_points``), the point rows, and
+    the line number of the closing ``}``.
+    """
     expected = None
     i = 0
     while i < len(rows) and rows[i][1] != "{":
@@ -183,7 +187,7 @@ def _parse_pts_header(path: Path, rows: list[tuple[int, str]]
         last = body[-1][0] if body else rows[i][0]
         raise DataError(f"{path} line {last}: the .pts points do not end with '}}': fix the "
                         "file")
-    return expected, body[:-1]
+    return expected, body[:-1], body[-1][0]
 
 
 def _read_ljson(path: Path) -> np.ndarray:

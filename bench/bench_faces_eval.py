@@ -1,7 +1,8 @@
 """Benchmark: `frog eval` on face sets (accuracy and speed) and the face detector's boxes.
 
 Runs the face evaluation the way `frog eval --dataset … --init gt-box` does, on the
-validation faces (`--val`, default `out/drmf-val.txt` written by train-drmf's split) and,
+validation faces (`--val`, default the seeded 10 % split by source image that
+`frog train-drmf --holdout` writes to out/drmf-val.txt) and,
 for speed, on `--speed-faces` faces of the shared training folders (speed does not depend on
 whether a face was seen in training). In the same process it times OpenCV's Haar frontal
 detector (`detectMultiScale`, the detector `frog fit` starts from) on the same images as the
@@ -11,7 +12,7 @@ Also measures the model's face detector on the validation faces: the share of fa
 finds (IoU >= 0.3 with the true landmark box), the median IoU of the mapped boxes, and the
 NME when DRMF starts from detector boxes (misses count as failures).
 
-Usage: python bench/bench_faces_eval.py [--model default] [--val out/drmf-val.txt]
+Usage: python bench/bench_faces_eval.py [--model default] [--val LIST_OR_DIR]
                                         [--speed-faces 500] [--json OUT]
 """
 
@@ -31,7 +32,7 @@ from rich.table import Table
 from frogcli.evaluation.faces import evaluate_faces
 from frogcli.io.images import read_image
 from frogcli.io.landmarks import landmark_box, load_face_set
-from frogcli.models.drmf import DRMF
+from frogcli.models.drmf import DRMF, is_validation
 from frogcli.pipelines.face_detect import box_iou, match_detection
 
 REPO = Path(__file__).resolve().parents[1]
@@ -55,7 +56,9 @@ def haar_ms(paths: list[Path]) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default="default")
-    ap.add_argument("--val", type=Path, default=REPO / "out" / "drmf-val.txt")
+    ap.add_argument("--val", type=Path, default=None,
+                    help="list or folder of validation faces (default: the seeded 10 %% "
+                         "split of the shared training faces, as train-drmf --holdout)")
     ap.add_argument("--speed-faces", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path)
@@ -65,7 +68,12 @@ def main() -> None:
     results: dict = {"model": args.model}
 
     # Accuracy on the validation split, from the true landmark boxes.
-    val = load_face_set([args.val])
+    pool = load_face_set([shared_data() / "faces" / "train" / d
+                          for d in ("lfpw", "helen", "afw")])
+    if args.val is not None:
+        val = load_face_set([args.val])
+    else:
+        val = [r for r in pool if is_validation(r.image_path, 0.1, 0)]
     table = Table(title=f"validation faces ({len(val)}), init gt-box")
     for col in ("fitter", "norm", "NME mean", "median", "AUC@0.08", "fail", "ms/face"):
         table.add_column(col)
@@ -108,8 +116,6 @@ def main() -> None:
                       "(misses included)")
 
     # Speed: a whole evaluation of N faces, against Haar detection on the same images.
-    pool = load_face_set([shared_data() / "faces" / "train" / d
-                          for d in ("lfpw", "helen", "afw")])
     rng = np.random.default_rng(args.seed)
     faces = [pool[i] for i in np.sort(rng.choice(len(pool), min(args.speed_faces, len(pool)),
                                                  replace=False))]

@@ -5,19 +5,22 @@ models (left, frontal, right by yaw). Each view has HOG patch experts, a per-lan
 dictionary of response maps, and a cascade of linear regressors from the concatenated
 projected responses to the update of 16 parameters (6 rigid + the first 10 non-rigid).
 
-Fitting happens in a reference frame: the image is warped so that the current shape has the
-reference face size (``reference.face_size`` pixels: the larger side of the frontal mean's
-landmark box), no in-plane rotation and its centroid at the canvas centre. There the experts
-give response maps around the current points; DRMF regresses the parameter update from them,
-RLMS (Saragih et al. 2011) moves each point by a kernel mean-shift over its map and solves a
-regularised Gauss-Newton step of the PDM. The update ``[ds/s, drx, dry, drz, dtx, dty, dq]``
-is expressed in that frame and composed back exactly (``s``, ``rz``, ``t`` are a 2-D
-similarity on top of the rest, see :mod:`frogcli.models.pdm`).
+Fitting happens in a canvas: the image is warped once per face so that the frontal mean
+placed in the face box has the reference face size (``reference.face_size`` pixels: the larger
+side of the frontal mean's landmark box), upright, its model origin at the canvas centre, and
+the dense HOG of that canvas is computed once. Every view and iteration reads response maps
+from it around the current points; DRMF regresses the parameter update from them, RLMS
+(Saragih et al. 2011) moves each point by a kernel mean-shift over its map and solves a
+regularised Gauss-Newton step of the PDM. The DRMF update ``[ds/s, drx, dry, drz, dtx, dty,
+dq]`` is composed exactly (``s``, ``rz``, ``t`` are a 2-D similarity on top of the rest, see
+:mod:`frogcli.models.pdm`). All views run the first ``views.select_after`` iterations; only
+the best-scoring one goes on.
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
-scale at the reference size, non-rigid noise) of every training image; after each stage, the
-samples whose RMSE fell below ``cascade.converged_rmse_px`` leave and are replaced by fresh
-perturbations of the same images.
+scale at the reference size, applied to the canvas frame as a detector's box error would be,
+plus non-rigid noise) of every training image, fitted exactly as at test time; after each
+stage, the samples whose RMSE fell below ``cascade.converged_rmse_px`` leave and are replaced
+by fresh perturbations of the same images.
 """
 
 from __future__ import annotations

@@ -307,3 +307,14 @@ def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
     assert drmf["nme_mean"] < rlms["nme_mean"] < mean["nme_mean"]
     assert drmf["nme_mean"] <= 0.072       # 0.0692 when shipped (b77b858)
     assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.40  # 0.414
+
+
+def test_mostly_missed_faces_give_valid_json(records) -> None:
+    model = _FakeModel(records)
+    model.detector.boxes = {}                       # the detector finds nothing
+    summary = evaluate_faces(model, records, ["drmf"], "detector").summary()
+    entry = summary["fitters"][0]
+    assert entry["nme_mean"] is None and entry["nme_median"] is None
+    assert entry["failure_rate"] == 1.0 and entry["auc"] == 0.0
+    assert summary["n_detector_misses"] == 18
+    json.loads(json.dumps(summary, allow_nan=False))

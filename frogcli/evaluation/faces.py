@@ -171,10 +171,12 @@ class FitterScores:
     def summary(self) -> dict[str, Any]:
         """The JSON numbers of this fitter."""
         fitted = np.isfinite(self.errors)
+        median = float(np.median(self.errors)) if len(self.errors) else float("inf")
         return {
             "fitter": self.fitter,
             "nme_mean": float(self.errors[fitted].mean()) if fitted.any() else None,
-            "nme_median": float(np.median(self.errors)) if len(self.errors) else None,
+            # None when half the faces or more were missed (JSON has no infinity).
+            "nme_median": median if np.isfinite(median) else None,
             "auc": auc(self.errors),
             "failure_rate": failure_rate(self.errors),
             "ms_per_face": float(np.nanmean(self.ms)) if fitted.any() else None,
@@ -457,8 +459,9 @@ def _evaluate_many(paths: list[Path], options: EvalOptions) -> EvalReport:
         if s["nme_mean"] is None:
             rows.append((s["fitter"], "no face fitted"))
             continue
+        median = "n/a" if s["nme_median"] is None else f"{100 * s['nme_median']:.2f} %"
         rows.append((s["fitter"], f"NME mean {100 * s['nme_mean']:.2f} %, median "
-                                  f"{100 * s['nme_median']:.2f} %, AUC@0.08 {s['auc']:.3f}, "
+                                  f"{median}, AUC@0.08 {s['auc']:.3f}, "
                                   f"failures {100 * s['failure_rate']:.1f} %, "
                                   f"{s['ms_per_face']:.1f} ms/face"))
     rows.append(("time", f"{evaluation.seconds:.1f} s"))

@@ -8,7 +8,7 @@ import typer
 
 from frogcli import console
 from frogcli.commands.common import ForceOption, JsonOption, QuietOption
-from frogcli.pipelines.faces import check_fit_options, fit_images
+from frogcli.pipelines.faces import DEFAULT_MIN_SCORE, check_fit_options, fit_images
 
 
 def register(app: typer.Typer) -> None:
@@ -40,6 +40,9 @@ def register(app: typer.Typer) -> None:
         refits: int = typer.Option(1, "--refits", min=0, help="Re-fits of a detected face "
                                    "from the box of its fitted points (detector boxes are "
                                    "rougher than landmark boxes)."),
+        min_score: float = typer.Option(DEFAULT_MIN_SCORE, "--min-score", help="Reject a "
+                                        "detection whose fitting score (sum of the 68 patch "
+                                        "probabilities) is lower; 0 keeps all."),
         annotate: bool = typer.Option(False, "--annotate", help="Also write annotated/NAME.jpg "
                                       "with the points, the box and a pose axis."),
         force: bool = ForceOption,
@@ -58,9 +61,10 @@ def register(app: typer.Typer) -> None:
         with console.progress("fitting faces") as progress:
             run = fit_images(drmf, inputs, output, boxes_file=boxes, init=init, fitter=fitter,
                              n_points=points, annotate=annotate, force=force,
-                             refits=refits, progress=progress)
-        for image in run.without_face:
-            console.warn(f"{image.image_path}: {image.note}")
+                             refits=refits, min_score=min_score, progress=progress)
+        for image in run.images:
+            if image.note:
+                console.warn(f"{image.image_path}: {image.note}")
         if json_out:
             console.print_json(run.summary())
             return

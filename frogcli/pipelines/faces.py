@@ -29,6 +29,10 @@ from frogcli.io.images import is_image_path, read_image, write_image
 from frogcli.io.landmarks import landmark_box, read_landmarks, select_points, write_pts
 
 INITS = ("detector", "gt-box")
+#: Fitting score below which a detection is not a face. With the shipped model, on 286
+#: detected faces of the training split 1 scored below it (18.8), and 6 of the 8 Haar
+#: detections on the 35 person-free images of ../shared/data/peds/negatives did.
+DEFAULT_MIN_SCORE = 22.0
 FIT_FITTERS = ("drmf", "rlms", "mean-shape")
 
 
@@ -61,13 +65,16 @@ class ImageFaces:
     size : (width, height)
     faces : list of FittedFace
     note : str
-        Why no face was fitted (empty when faces were found).
+        Why no face was fitted, or how many detections were rejected (else empty).
+    rejected : int
+        Detections rejected for a low fitting score.
     """
 
     image_path: Path
     size: tuple[int, int]
     faces: list[FittedFace] = field(default_factory=list)
     note: str = ""
+    rejected: int = 0
 
 
 @dataclass
@@ -98,6 +105,7 @@ class FitRun:
         """JSON-ready counts and per-image face counts."""
         return {"output": str(self.output), "n_images": len(self.images),
                 "n_faces": self.n_faces, "n_images_without_face": len(self.without_face),
+                "n_detections_rejected": sum(im.rejected for im in self.images),
                 "images": [{"image": str(im.image_path), "faces": len(im.faces),
                             **({"note": im.note} if im.note else {})} for im in self.images]}
 
@@ -292,7 +300,8 @@ def fit_detected(model: Any, image: np.ndarray, box: Sequence[float], fitter: st
 def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
                boxes_file: Path | None = None, init: str = "detector", fitter: str = "drmf",
                n_points: int = 68, annotate: bool = False, force: bool = False,
-               refits: int = 1, progress: Callable[[int, int], None] | None = None) -> FitRun:
+               refits: int = 1, min_score: float = DEFAULT_MIN_SCORE,
+               progress: Callable[[int, int], None] | None = None) -> FitRun:
     """Fit the faces of images and write ``.pts``, JSON and (optionally) annotated images.
 
     Parameters
@@ -315,6 +324,9 @@ def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
     refits : int
         Re-fits of a detected face from the box of its fitted points (see
         :func:`fit_detected`); boxes from ``--boxes`` or ``gt-box`` are fitted once.
+    min_score : float
+        A detection whose fit scores less (sum over the 68 landmarks of the patch experts'
+        probability) is rejected as no face; given boxes are always kept.
     progress : callable(done, total), optional
 
     Returns
@@ -358,10 +370,17 @@ def fit_images(model: Any, inputs: Sequence[Path], output: Path, *,
                     faces.note = "no face found by the detector"
             boxes = sorted(boxes, key=lambda b: b[0])
             detected = table is None and init == "detector"
-            for k, box in enumerate(boxes):
-                name = image_path.stem if len(boxes) == 1 else f"{image_path.stem}_{k + 1}"
-                result = fit_detected(model, image, box, fitter, refits) if detected else \
-                    model.fit(image, tuple(box), fitter=fitter)
+            fits = [(box, fit_detected(model, image, box, fitter, refits) if detected else
+                     model.fit(image, tuple(box), fitter=fitter)) for box in boxes]
+            if detected:
+                kept = [(box, r) for box, r in fits if r.score >= min_score]
+                if len(kept) < len(fits):
+                    faces.rejected = len(fits) - len(kept)
+                    faces.note = (f"{faces.rejected} detection(s) rejected: fitting score "
+                                  f"below --min-score {min_score:g}")
+                fits = kept
+            for k, (box, result) in enumerate(fits):
+                name = image_path.stem if len(fits) == 1 else f"{image_path.stem}_{k + 1}"
                 faces.faces.append(FittedFace(name, tuple(box), result))
             files += _write_image_outputs(tmp, faces, image, fitter, n_points, annotate,
                                           init if table is None else "boxes")

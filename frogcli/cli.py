@@ -72,15 +72,17 @@ def _register() -> None:
         calibrate,
         classify,
         disparity,
+        fit,
         ground_plane,
         info,
         rectify,
+        train_drmf,
         train_experts,
     )
     from frogcli.commands import eval as eval_cmd
 
     for module in (calibrate, rectify, disparity, ground_plane, train_experts, classify,
-                   info, eval_cmd):
+                   train_drmf, fit, info, eval_cmd):
         module.register(app)
 
 

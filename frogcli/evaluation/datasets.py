@@ -163,8 +163,10 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
 
 def _load_builtin_kinds() -> None:
     # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
+    # Order matters: face folders (images with landmark files) before bare window folders.
     from frogcli.evaluation import (  # noqa: F401
         calibration,
+        faces,
         stereo,
         windows,
     )

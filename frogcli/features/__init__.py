@@ -1,1 +1,1 @@
-"""Image features: HOG on person windows."""
+"""Image features: HOG on person windows, dense HOG maps for face patch experts."""

@@ -1,1 +1,1 @@
-"""Learned models: each with fit / predict and to/from an HDF5 artefact."""
+"""Learned models: each with fit / predict (or fit / fitter) and to/from an HDF5 artefact."""

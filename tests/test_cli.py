@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from frogcli.cli import app
 
 runner = CliRunner()
-COMMANDS = ["calibrate", "rectify", "info", "eval"]
+COMMANDS = ["calibrate", "rectify", "disparity", "ground-plane", "train-experts", "classify",
+            "train-drmf", "fit", "info", "eval"]
 
 
 def run(*args: str):

@@ -59,8 +59,10 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """Dense disparity of rectified stereo pairs: NAME.pfm (px, inf = invalid), NAME.png
-        (colours with a legend), NAME.depth.png with --depth.
+        """Dense disparity of stereo pairs, rectified first with --rig or given rectified.
+
+        Writes NAME.pfm (px, inf = invalid), NAME.png (colours with a legend) and, with
+        --depth, NAME.depth.png (mm).
 
         Example: frog disparity --rectified left.png right.png -o disp.pfm --json
         """

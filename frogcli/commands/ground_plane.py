@@ -50,8 +50,10 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """Find the floor: the plane n·X = d in the rectified left camera frame (m), camera
-        height, pitch and roll.
+        """Find the floor plane of a rig, from floor markers or from disparity.
+
+        Writes the plane n·X = d in the rectified left camera frame (m), the camera height,
+        pitch and roll.
 
         Example: frog ground-plane --rig rig.yaml --stereo-dir pairs -o ground.yaml --preview
         """

@@ -80,8 +80,8 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     negs = sample_windows(data.val_negatives, config.split.val_negatives, model.window, rng)
     hog = HogFeatures(model.window, HogParams())
     x_val_pos, x_val_neg = hog.compute(data.val.windows), hog.compute(negs)
-    out_pos = model.outputs_from_scores(model.svm_scores(x_val_pos))
-    out_neg = model.outputs_from_scores(model.svm_scores(x_val_neg))
+    out_pos = model.outputs_from_scores(model.svm_scores(model.features(data.val.windows)))
+    out_neg = model.outputs_from_scores(model.svm_scores(model.features(negs)))
     result = {}
     ours = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)
     peer = miss_rate_curve(daimler_scores(x_val_pos), daimler_scores(x_val_neg))

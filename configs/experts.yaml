@@ -33,8 +33,9 @@ train:
   diagonals: drop             # 45/135/225/315 people: drop | both (positives of both neighbours)
   others_weight: 1.0          # people facing >= 90 deg away: negatives of an expert, this weight
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
-  orientation_term: false     # a 4-class linear orientation model on HOG, into the weights
-  orientation_C: 0.3
+  orientation_term: true      # four jointly trained linear orientation experts (multinomial)
+  orientation_signed: true    # ... on HOG + signed HOG (18 bins over 0..360 deg)
+  orientation_C: 0.1
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000
@@ -44,5 +45,6 @@ calibration:                  # Platt scalings on held-out people and images
   C: 1.0
   balanced: true              # orientations weighted equally in the mixture-weight fit
   diagonals: drop             # diagonal people: drop | soft (targets 1/2, 1/2 of both neighbours)
+  weights: term               # mixture weights: term (its posteriors) | experts (Platt of SVM scores)
 sigma_deg: 45.0               # wrapped Gaussian width of each expert in the pdf
 seed: 0

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from frogcli.config import config_to_dict, default_config_path
-from frogcli.errors import ArtefactError, DataError, NotFittedError
+from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.evaluation.detection import daimler_scores, miss_rate_curve
 from frogcli.evaluation.orientation import orientation_scores
 from frogcli.features.hog import (
@@ -94,6 +94,18 @@ def test_dense_hog_matches_window_hog() -> None:
     assert np.corrcoef(dense[8], single)[0, 1] < np.corrcoef(dense[7], single)[0, 1]
 
 
+def test_signed_hog_tells_contrast_apart() -> None:
+    conv = WindowConvention()
+    window = person_windows(1, 0).windows[0]
+    inverted = 255 - window
+    unsigned = HogFeatures(conv, HogParams()).compute(np.stack([window, inverted]))
+    signed = HogFeatures(conv, HogParams(), signed=True).compute(np.stack([window, inverted]))
+    assert signed.shape == (2, 3960)
+    # unsigned gradients do not change when the contrast flips; signed ones do
+    np.testing.assert_allclose(unsigned[0], unsigned[1], atol=1e-5)
+    assert np.abs(signed[0] - signed[1]).max() > 0.05
+
+
 # ------------------------------------------------------------------ pdf and calibration
 def test_pdf_sums_to_one_and_peaks_at_dominant_expert() -> None:
     for k, angle in enumerate((0, 90, 180, 270)):
@@ -173,6 +185,28 @@ def test_same_seed_same_weights(tiny_model: OrientationExperts) -> None:
                                          person_windows(12, 2), clutter_images(3, 3))
     np.testing.assert_array_equal(again.coef_, tiny_model.coef_)
     np.testing.assert_array_equal(again.orient_coef_, tiny_model.orient_coef_)
+    np.testing.assert_array_equal(again.term_coef_, tiny_model.term_coef_)
+
+
+def test_experts_calibrated_weights_without_term() -> None:
+    config = ExpertsModelConfig(
+        train=TrainSection(C=0.1, random_negatives=600, max_rounds=1, orientation_term=False),
+        calibration=CalibrationSection(random_negatives=400, weights="experts"))
+    model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
+                                           person_windows(12, 2), clutter_images(3, 3))
+    assert model.term_coef_ is None
+    assert list(model.orient_rows_) == [0, 1, 2, 3]
+    out = model.predict(person_windows(15, 4).windows)
+    assert out.weights.shape == (60, 4)
+
+
+def test_term_weights_need_the_term() -> None:
+    config = ExpertsModelConfig(
+        train=TrainSection(random_negatives=300, max_rounds=0, orientation_term=False),
+        calibration=CalibrationSection(random_negatives=200, weights="term"))
+    with pytest.raises(ConfigError, match="orientation_term"):
+        OrientationExperts(config).fit(person_windows(12, 0), clutter_images(2, 1),
+                                       person_windows(8, 2), clutter_images(2, 3))
 
 
 def test_unfitted_model_says_so() -> None:
@@ -193,6 +227,7 @@ def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> 
     assert loaded.window == tiny_model.window
     assert loaded.config.hog == tiny_model.config.hog
     assert loaded.metrics_["bootstrap_rounds"] == 1
+    assert loaded.orientation_signed_ and loaded.term_coef_.shape == (4, 1980 + 3960)
     with h5py.File(path) as h5:
         assert h5.attrs["frog_format"] == "orientation-experts"
         assert h5.attrs["window_person_fraction"] == 0.75

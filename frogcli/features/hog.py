@@ -80,11 +80,19 @@ class HogParams:
                               "the block must be a multiple of the cell and of the stride")
 
 
-def hog_descriptor(window: WindowConvention, params: HogParams) -> cv2.HOGDescriptor:
-    """The OpenCV descriptor of ``params`` on ``window`` (L2-Hys, gamma correction)."""
-    return cv2.HOGDescriptor((window.width, window.height), (params.block, params.block),
-                             (params.stride, params.stride), (params.cell, params.cell),
-                             params.nbins)
+def hog_descriptor(window: WindowConvention, params: HogParams,
+                   signed: bool = False) -> cv2.HOGDescriptor:
+    """The OpenCV descriptor of ``params`` on ``window`` (L2-Hys, gamma correction).
+
+    With ``signed``, gradients keep their sign: ``2 * params.nbins`` bins over 0..360°
+    (a light face on dark hair and a dark back of the head then differ).
+    """
+    size = (window.width, window.height)
+    block, stride, cell = (params.block,) * 2, (params.stride,) * 2, (params.cell,) * 2
+    if not signed:
+        return cv2.HOGDescriptor(size, block, stride, cell, params.nbins)
+    return cv2.HOGDescriptor(size, block, stride, cell, 2 * params.nbins, 1, -1.0,
+                             cv2.HOGDescriptor_L2Hys, 0.2, True, 64, True)
 
 
 class HogFeatures:
@@ -94,12 +102,15 @@ class HogFeatures:
     ----------
     window : WindowConvention
     params : HogParams
+    signed : bool
+        Signed gradients (``2 * nbins`` bins over 0..360°), see :func:`hog_descriptor`.
     """
 
-    def __init__(self, window: WindowConvention, params: HogParams) -> None:
+    def __init__(self, window: WindowConvention, params: HogParams, signed: bool = False) -> None:
         self.window = window
         self.params = params
-        self._hog = hog_descriptor(window, params)
+        self.signed = signed
+        self._hog = hog_descriptor(window, params, signed)
 
     @property
     def descriptor(self) -> cv2.HOGDescriptor:

@@ -74,9 +74,15 @@ class TrainSection:
     shared_term : bool
         A fifth SVM of all people (INRIA included) against background enters P(person).
     orientation_term : bool
-        A 4-class linear orientation model on HOG (multinomial logistic, orientations
-        balanced, diagonals as half targets of both neighbours) whose four scores enter the
-        mixture-weight calibration next to the expert scores.
+        Four linear orientation experts trained jointly among the labelled people (a
+        multinomial logistic, one row per orientation, orientations balanced, diagonals as
+        half targets of both neighbours), on HOG and, with ``orientation_signed``, signed HOG.
+        Their scores give the mixture weights (``calibration.weights = "term"``) or enter the
+        mixture-weight calibration next to the SVM expert scores (``"experts"``).
+    orientation_signed : bool
+        Add the signed-gradient HOG of the same layout (18 bins over 0..360°, 3960 dims) to
+        the orientation term's features: unsigned HOG cannot tell a face from the back of a
+        head, the main error of the SVM experts (val MAE 35.5° -> 27.4°).
     orientation_C : float
         Its inverse regularisation.
     shift_copies, shift_px : int
@@ -97,8 +103,9 @@ class TrainSection:
     diagonals: Literal["drop", "both"] = "drop"
     others_weight: float = 1.0
     shared_term: bool = True
-    orientation_term: bool = False
-    orientation_C: float = 0.3
+    orientation_term: bool = True
+    orientation_signed: bool = True
+    orientation_C: float = 0.1
     shift_copies: int = 1
     shift_px: int = 2
     max_iter: int = 3000
@@ -128,6 +135,10 @@ class CalibrationSection:
     diagonals : {"soft", "drop"}
         Diagonal people in the mixture-weight fit: targets (1/2, 1/2) of the two neighbouring
         experts, or left out.
+    weights : {"term", "experts"}
+        Where the mixture weights come from: the orientation term's own multinomial
+        posteriors (needs ``train.orientation_term``), or a multinomial Platt scaling of the
+        SVM expert scores (and the term's, when there is one) on the calibration people.
     """
 
     random_negatives: int = 10000
@@ -135,6 +146,7 @@ class CalibrationSection:
     C: float = 1.0
     balanced: bool = True
     diagonals: Literal["soft", "drop"] = "drop"
+    weights: Literal["term", "experts"] = "term"
 
 
 @dataclass(frozen=True)
@@ -241,10 +253,14 @@ class OrientationExperts:
     Attributes
     ----------
     coef_ : (M, D) float32
-        Linear weights: the four expert SVMs (front, right, back, left), the shared
-        person/background SVM when trained with one (``n_svm_`` rows in all), then the four
-        rows of the orientation term when trained with one.
+        Linear weights on HOG: the four expert SVMs (front, right, back, left), then the
+        shared person/background SVM when trained with one (``n_svm_`` rows in all).
     intercept_ : (M,) float32
+    term_coef_, term_intercept_ : (4, D') float32, (4,) float32 or None
+        The orientation term on the model features (HOG, then signed HOG when
+        ``orientation_signed_``); its scores follow the SVM scores.
+    orientation_signed_ : bool
+        Whether the model features include the signed HOG.
     person_coef_, person_intercept_ : (n_svm_,) float, float
         Platt scaling of the SVM scores to P(person).
     orient_rows_ : (K,) int
@@ -258,7 +274,11 @@ class OrientationExperts:
     def __init__(self, config: ExpertsModelConfig | None = None) -> None:
         self.config = config or ExpertsModelConfig()
         self._hog: HogFeatures | None = None
+        self._signed_hog: HogFeatures | None = None
         self._basis_cache: np.ndarray | None = None
+        self.term_coef_: np.ndarray | None = None
+        self.term_intercept_: np.ndarray | None = None
+        self.orientation_signed_ = False
 
     # ----------------------------------------------------------------- features and scores
     @property
@@ -285,13 +305,26 @@ class OrientationExperts:
         return to_model_windows(list(windows), self.window, strict, names)
 
     def features(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
-        """HOG of the windows: ``(N, D)`` float32."""
-        return self._features().compute(self.prepare(windows))
+        """Model features of the windows: HOG ``(N, D)`` float32, then the signed HOG
+        ``(N, D')`` when the orientation term uses it."""
+        windows = self.prepare(windows)
+        hog = self._features().compute(windows)
+        if not self.orientation_signed_:
+            return hog
+        if self._signed_hog is None:
+            self._signed_hog = HogFeatures(self.config.window, self.config.hog, signed=True)
+        return np.hstack([hog, self._signed_hog.compute(windows)])
 
     def svm_scores(self, features: np.ndarray) -> np.ndarray:
-        """Raw SVM decision values ``(N, M)`` of HOG features ``(N, D)``: one matrix product."""
+        """Raw scores ``(N, M [+ 4])`` of model features ``(N, D [+ D'])``: the SVM rows on
+        the HOG part, then the orientation term's four rows when the features hold all the
+        term needs (HOG alone suffices for P(person) and for mining)."""
         self._check_fitted()
-        return features @ self.coef_.T + self.intercept_
+        d = self.coef_.shape[1]
+        scores = features[:, :d] @ self.coef_.T + self.intercept_
+        if self.term_coef_ is not None and features.shape[1] == self.term_coef_.shape[1]:
+            scores = np.hstack([scores, features @ self.term_coef_.T + self.term_intercept_])
+        return scores
 
     def person_margin(self, scores: np.ndarray) -> np.ndarray:
         """The largest person/background SVM score of each row of ``scores`` (N, M)."""
@@ -364,6 +397,9 @@ class OrientationExperts:
         cfg, tr = self.config, self.config.train
         report = progress or (lambda stage, done, total: None)
         rng = np.random.default_rng(cfg.seed)
+        if cfg.calibration.weights == "term" and not tr.orientation_term:
+            raise ConfigError("calibration.weights = term needs train.orientation_term = true "
+                              "(or set calibration.weights = experts)")
         labelled = ~np.isnan(people.angles_deg)
         if labelled.sum() < 8 or len(people) < 8:
             raise DataError(f"training needs orientation-labelled people: got {len(people)} "
@@ -400,7 +436,8 @@ class OrientationExperts:
                 break
         if tr.orientation_term:
             report("orientation term", 0, 1)
-            self._fit_orientation_term(x_people, angles)
+            self._fit_orientation_term(people.windows, x_people[:len(people)],
+                                       people.angles_deg)
             report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
@@ -450,23 +487,39 @@ class OrientationExperts:
         self.n_svm_ = len(coefs)
         self.orient_rows_ = np.arange(4)
 
-    def _fit_orientation_term(self, x_people: np.ndarray, angles: np.ndarray) -> None:
-        """Append a 4-class linear orientation model on HOG (rows after the SVMs)."""
+    def _fit_orientation_term(self, windows: np.ndarray, x_hog: np.ndarray,
+                              angles: np.ndarray) -> None:
+        """Fit the four jointly trained linear orientation experts (see ``TrainSection``).
+
+        Parameters
+        ----------
+        windows : (N, H, W, 3) uint8
+            The training people (not shifted: shifted copies blur the head, measured worse).
+        x_hog : (N, D) float32
+            Their HOG.
+        angles : (N,) float
+            Orientations in degrees, NaN where unknown (left out).
+        """
         tr = self.config.train
         rows, labels, weights = _orientation_targets(angles, soft_diagonals=True)
         totals = np.bincount(labels, weights=weights, minlength=4)
         weights = weights * (totals.sum() / (4 * totals[labels]))
+        x = x_hog
+        if tr.orientation_signed:
+            signed = HogFeatures(self.config.window, self.config.hog, signed=True)
+            x = np.hstack([x_hog, signed.compute(windows)])
         term = LogisticRegression(C=tr.orientation_C, max_iter=5000)
-        term.fit(x_people[rows], labels, sample_weight=weights)
-        self.coef_ = np.vstack([self.coef_[:self.n_svm_], term.coef_]).astype(np.float32)
-        self.intercept_ = np.r_[self.intercept_[:self.n_svm_], term.intercept_].astype(np.float32)
-        self.orient_rows_ = np.r_[np.arange(4), self.n_svm_ + np.arange(4)]
+        term.fit(x[rows], labels, sample_weight=weights)
+        self.term_coef_ = term.coef_.astype(np.float32)
+        self.term_intercept_ = term.intercept_.astype(np.float32)
+        self.orientation_signed_ = bool(tr.orientation_signed)
+        self.orient_rows_ = np.r_[np.arange(4), self.coef_.shape[0] + np.arange(4)]
 
     def _calibrate(self, people: PersonWindows, negative_images: list[np.ndarray],
                    rng: np.random.Generator) -> dict[str, float | int]:
         cfg = self.config
         hog = self._features()
-        s_pos = self.svm_scores(hog.compute(people.windows))
+        s_pos = self.svm_scores(self.features(people.windows))
         negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
         hard = mine_hard_negatives(negative_images, hog,
                                    lambda f: self.person_margin(self.svm_scores(f)),
@@ -474,12 +527,19 @@ class OrientationExperts:
                                    cfg.train.stride, cfg.train.scale_step)
         s_neg = self.svm_scores(hog.compute(np.concatenate([negs, hard])))
         person = LogisticRegression(C=cfg.calibration.C, max_iter=5000)
-        person.fit(np.vstack([s_pos, s_neg])[:, :self.n_svm_],
+        person.fit(np.vstack([s_pos[:, :self.n_svm_], s_neg[:, :self.n_svm_]]),
                    np.r_[np.ones(len(s_pos)), np.zeros(len(s_neg))])
         self.person_coef_ = person.coef_.ravel().astype(float)
         self.person_intercept_ = float(person.intercept_[0])
         rows, labels, weights = _orientation_targets(people.angles_deg,
                                                      cfg.calibration.diagonals == "soft")
+        if cfg.calibration.weights == "term":
+            # the term's multinomial posteriors are the weights: identity scaling
+            self.orient_rows_ = self.coef_.shape[0] + np.arange(4)
+            self.orient_coef_ = np.eye(4)
+            self.orient_intercept_ = np.zeros(4)
+            return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
+                    "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
         if len(np.unique(labels)) < 4:
             raise DataError("the calibration people lack one of the four orientations "
                             "(0, 90, 180, 270°): use more labelled people")
@@ -507,6 +567,9 @@ class OrientationExperts:
                   "calibration/orient_intercept": self.orient_intercept_,
                   "experts/angles_deg": np.asarray(EXPERT_ANGLES_DEG),
                   "experts/names": np.asarray(EXPERT_NAMES, dtype=object)}
+        if self.term_coef_ is not None:
+            arrays["orientation/coef"] = self.term_coef_
+            arrays["orientation/intercept"] = self.term_intercept_
         units = {"svm/coef": "1/HOG unit", "experts/angles_deg": "deg"}
         attrs = {"window_width": cfg.window.width, "window_height": cfg.window.height,
                  "window_person_fraction": cfg.window.person_fraction,
@@ -515,7 +578,8 @@ class OrientationExperts:
                  "hog_cell": cfg.hog.cell, "hog_nbins": cfg.hog.nbins,
                  "sigma_deg": cfg.sigma_deg, "seed": cfg.seed,
                  "shared_term": bool(cfg.train.shared_term),
-                 "n_svm": int(self.n_svm_)}
+                 "n_svm": int(self.n_svm_),
+                 "orientation_signed": bool(self.orientation_signed_)}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
                         provenance=provenance or {},
@@ -560,6 +624,10 @@ class OrientationExperts:
             model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
             model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)
             model.orient_intercept_ = np.asarray(arr["calibration/orient_intercept"], float)
+            if "orientation/coef" in arr:
+                model.term_coef_ = np.asarray(arr["orientation/coef"], np.float32)
+                model.term_intercept_ = np.asarray(arr["orientation/intercept"], np.float32)
+                model.orientation_signed_ = bool(a.get("orientation_signed", False))
         except (KeyError, ConfigError) as exc:
             raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
                                 f"({exc}): {_FIX}") from None

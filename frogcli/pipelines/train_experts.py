@@ -186,9 +186,8 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
     and orientation errors of ``model`` on held-out people and background images."""
     negs = sample_windows(negative_images, n_negatives, model.window,
                           np.random.default_rng(seed))
-    hog = HogFeatures(model.window, model.config.hog)
-    x_pos = hog.compute(people.windows)
-    x_neg = hog.compute(negs)
+    x_pos = model.features(people.windows)
+    x_neg = model.features(negs)
     out_pos = model.outputs_from_scores(model.svm_scores(x_pos))
     out_neg = model.outputs_from_scores(model.svm_scores(x_neg))
     curve = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)

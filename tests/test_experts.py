@@ -246,6 +246,7 @@ def test_load_rejects_other_format(tmp_path: Path) -> None:
 def test_default_model_ships_and_loads() -> None:
     model = OrientationExperts.load("default")
     assert model.coef_.shape == (5, 1980)
+    assert model.orientation_signed_ and model.term_coef_.shape == (4, 1980 + 3960)
     assert model.provenance_["fit_viper"] > 0
 
 

@@ -30,4 +30,6 @@ def test_default_model_on_validation_split(shared_data: Path) -> None:
     assert val["miss_rate_fppw_1e-2"] <= 0.02
     assert val["miss_rate_fppw_1e-3"] <= 0.08
     assert val["miss_rate_fppw_1e-3"] < 0.75 * val["daimler_miss_rate_fppw_1e-3"]
-    assert val["orientation_accuracy4"] >= 0.80
+    # mixture weights from the HOG + signed-HOG orientation term (SVM-score weights: 84 %, 35.5°)
+    assert val["orientation_accuracy4"] >= 0.87
+    assert val["orientation_mae_deg"] <= 30.0

@@ -538,8 +538,15 @@ class OrientationExperts:
             self.orient_rows_ = self.coef_.shape[0] + np.arange(4)
             self.orient_coef_ = np.eye(4)
             self.orient_intercept_ = np.zeros(4)
-            return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
-                    "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
+        else:
+            self._fit_weight_calibration(s_pos, rows, labels, weights)
+        return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
+                "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
+
+    def _fit_weight_calibration(self, s_pos: np.ndarray, rows: np.ndarray, labels: np.ndarray,
+                                weights: np.ndarray) -> None:
+        """Multinomial Platt scaling of the ``orient_rows_`` scores of held-out people."""
+        cfg = self.config
         if len(np.unique(labels)) < 4:
             raise DataError("the calibration people lack one of the four orientations "
                             "(0, 90, 180, 270°): use more labelled people")
@@ -550,8 +557,6 @@ class OrientationExperts:
         orient.fit(s_pos[rows][:, self.orient_rows_], labels, sample_weight=weights)
         self.orient_coef_ = orient.coef_.astype(float)
         self.orient_intercept_ = orient.intercept_.astype(float)
-        return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
-                "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
 
     # ------------------------------------------------------------------------ artefact
     def to_artefact(self, provenance: dict | None = None, metrics: dict | None = None,

@@ -7,27 +7,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from frogcli.cli import app
+from tests.cli_helpers import assert_one_line_error, run
 
-runner = CliRunner()
 COMMANDS = ["calibrate", "rectify", "disparity", "ground-plane", "train-experts", "classify",
             "train-drmf", "fit", "info", "eval"]
-
-
-def run(*args: str):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, *fragments: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:")
-    assert "Traceback" not in result.output
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 def test_top_level_help_lists_commands() -> None:

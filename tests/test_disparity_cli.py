@@ -8,30 +8,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from frogcli.cli import app
 from frogcli.evaluation.stereo import find_scenes
 from frogcli.geometry.ground import GroundCamera
 from frogcli.io.pfm import read_pfm, write_pfm
 from frogcli.io.rig import write_rig
 from frogcli.synth.ground import Box, FloorScene, render_pair, synthetic_rig
+from tests.cli_helpers import assert_one_line_error, run
 
-runner = CliRunner()
 CAMERA = GroundCamera(300.0, 160.0, 120.0, 0.1, 320, 240)
-
-
-def run(*args: object):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, *fragments: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:")
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")

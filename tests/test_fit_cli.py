@@ -16,6 +16,7 @@ from frogcli.cli import app
 from frogcli.io.landmarks import landmark_box, read_landmarks
 from frogcli.models.drmf import DEFAULT_MODEL, FitResult
 from frogcli.pipelines.faces import read_boxes
+from tests.cli_helpers import assert_one_line_error
 
 FACES = Path(__file__).resolve().parents[1] / "data" / "samples" / "faces"
 runner = CliRunner()
@@ -63,15 +64,6 @@ def fake(monkeypatch: pytest.MonkeyPatch) -> _FakeModel:
 
 def run(*args: object):
     return runner.invoke(app, ["fit", *[str(a) for a in args]])
-
-
-def assert_one_line_error(result, *fragments: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:") and "Traceback" not in result.output
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 def test_detector_faces_are_numbered_left_to_right(fake, tmp_path: Path) -> None:

@@ -12,9 +12,7 @@ import pytest
 import yaml
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from typer.testing import CliRunner
 
-from frogcli.cli import app
 from frogcli.config import config_to_dict, default_config_path
 from frogcli.errors import ArtefactError, DataError
 from frogcli.geometry.ground import (
@@ -36,9 +34,9 @@ from frogcli.synth.ground import (
     synthetic_rig,
     true_plane,
 )
+from tests.cli_helpers import assert_one_line_error, run
 
 CAMERA = GroundCamera(500.0, 320.0, 240.0, 0.12, 640, 480)
-runner = CliRunner()
 
 POSES = [(1.2, 10.0, 0.0), (0.8, 3.0, 2.0), (2.0, 25.0, -4.0), (1.5, 15.0, 1.0)]
 
@@ -156,18 +154,6 @@ def test_shipped_yaml_equals_dataclass_defaults() -> None:
 
 
 # --- the command -------------------------------------------------------------------------
-
-def run(*args: object):
-    return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, *fragments: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error:")
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -70,10 +70,10 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
         for state in states:
             t0 = time.perf_counter()
             pts = model.pdm_.project(state.p)
-            responses = state.view.experts.responses(gather_regions(fmap, pts, model.geometry))
+            regions = gather_regions(fmap, pts, model.geometry)
+            responses = state.view.experts.responses(regions)
             t1 = time.perf_counter()
-            view = state.view
-            delta = view.project(responses) @ view.stage_weights[it] + view.stage_bias[it]
+            delta = state.view.update(responses, regions, it)
             state.p = compose(state.p, delta, model.config.reference.face_size)
             state.score = model._score_at(responses, pts, model.pdm_.project(state.p))
             t2 = time.perf_counter()

@@ -25,11 +25,12 @@ experts:
   n_negatives: 6
   negative_min_px: 4.0
   max_samples: 2000
-# response-map PCA per landmark: share of variance kept, maps it is learnt from
+# response-map PCA per landmark: share of variance kept, maps it is learnt from; components per landmark of the HOG-descriptor PCA used by the appearance stages
 dictionary:
   variance: 0.85
   max_samples: 3000
-# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view
+  appearance_components: 16
+# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view; the last appearance_stages stages (all if fewer) also regress from the PCA-projected HOG descriptors at the current points (still linear)
 cascade:
   n_stages: 4
   n_nonrigid: 10
@@ -49,6 +50,7 @@ cascade:
   nonrigid_sd: 0.5
   converged_rmse_px: 1.5
   max_samples: 16000
+  appearance_stages: 0
 # three view models by yaw: centres (deg; left, frontal, right) and half width of each view's training range (deg)
 views:
   yaw_deg:

@@ -31,6 +31,7 @@ TINY = [
     "max_faces=0", "mirror=true", "detector.enabled=false",
     "experts.max_samples=60", "experts.n_negatives=4", "experts.C=0.1",
     "dictionary.max_samples=300", "cascade.n_stages=3", "cascade.n_perturbations=3",
+    "cascade.appearance_stages=2", "dictionary.appearance_components=6",
     "views.half_width_deg=30",
 ]
 
@@ -84,7 +85,8 @@ def test_training_is_deterministic(tiny, tmp_path: Path) -> None:
 
     records = load_face_set([root / "train"])
     config = load_config(DRMFConfig, "drmf", None, [*TINY, "max_faces=12",
-                                                     "cascade.n_stages=1"])
+                                                     "cascade.n_stages=2",
+                                                     "cascade.appearance_stages=1"])
     a = train_drmf(records, config).to_artefact().arrays
     b = train_drmf(records, config).to_artefact().arrays
     assert a.keys() == b.keys()
@@ -105,9 +107,38 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 1
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 2
     with pytest.raises(Exception, match="exists"):
         model.save(path)
+
+
+def test_appearance_stages_change_the_fit_and_version_1_files_still_load(
+        tiny, tmp_path: Path) -> None:
+    model, test, _ = tiny
+    view = model.views_[1]
+    assert view.stage_appearance.tolist() == [False, True, True]
+    assert view.app_components.shape == (68, 6, view.experts.geometry.dim)
+    n_resp = view.pca_components.shape[0] * view.pca_components.shape[1]
+    assert not view.stage_weights[0, n_resp:].any() and view.stage_weights[2, n_resp:].any()
+    image = read_image(test[0].image_path, gray=True)
+    box = landmark_box(test[0].points)
+    # a version-1 file (response maps only) of the same model loads and ignores appearance
+    art = model.to_artefact()
+    art.format_version = 1
+    art.arrays = {k: v for k, v in art.arrays.items()
+                  if "/appearance" not in k}
+    old = tmp_path / "v1.h5"
+    write_artefact(old, art)
+    v1 = DRMF.load(old)
+    assert not any(v.stage_appearance.any() for v in v1.views_)
+    assert v1.config.cascade.appearance_stages == 0
+    assert not np.allclose(v1.fit(image, box).points, model.fit(image, box).points)
+    # version 2 without its appearance arrays is incomplete
+    art.format_version = 2
+    broken = tmp_path / "v2.h5"
+    write_artefact(broken, art)
+    with pytest.raises(ArtefactError, match="incomplete"):
+        DRMF.load(broken)
 
 
 def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:

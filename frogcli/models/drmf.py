@@ -50,7 +50,7 @@ from frogcli.models.patch_experts import (
 from frogcli.models.pdm import N_RIGID, PDM, mirror_points
 
 FORMAT = "drmf"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: per-stage appearance inputs (version 1 files read as response-only)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
 DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "resources" / "models" / "drmf-default.h5"
@@ -93,15 +93,22 @@ class ExpertsConfig:
 
 @dataclass(frozen=True)
 class DictionaryConfig:
-    """Response-map PCA: share of variance kept per landmark, samples it is learnt from."""
+    """Response-map PCA: share of variance kept per landmark, samples it is learnt from; and
+    the components per landmark of the HOG-descriptor PCA of the appearance stages."""
 
     variance: float = 0.85
     max_samples: int = 3000
+    appearance_components: int = 16
 
 
 @dataclass(frozen=True)
 class CascadeConfig:
-    """Regression cascade and the perturbations of Algorithm 1 (reference-frame pixels)."""
+    """Regression cascade and the perturbations of Algorithm 1 (reference-frame pixels).
+
+    The last ``appearance_stages`` stages (all if there are fewer) regress from the projected
+    response maps plus the PCA-projected HOG descriptors at the current points (still one
+    linear map per stage).
+    """
 
     n_stages: int = 4
     n_nonrigid: int = 10
@@ -116,6 +123,7 @@ class CascadeConfig:
     nonrigid_sd: float = 0.5
     converged_rmse_px: float = 1.5
     max_samples: int = 16000
+    appearance_stages: int = 0
 
 
 @dataclass(frozen=True)
@@ -163,6 +171,9 @@ class DRMFConfig:
     def __post_init__(self) -> None:
         if self.cascade.n_stages < 1 or self.cascade.n_nonrigid < 0:
             raise ConfigError("cascade: n_stages must be >= 1 and n_nonrigid >= 0")
+        if self.cascade.appearance_stages < 0 or self.dictionary.appearance_components < 1:
+            raise ConfigError("cascade.appearance_stages must be >= 0 and "
+                              "dictionary.appearance_components >= 1")
         if not 0 < self.pdm.variance <= 1 or not 0 < self.dictionary.variance <= 1:
             raise ConfigError("pdm.variance and dictionary.variance must be in (0, 1]")
 
@@ -232,8 +243,16 @@ class ViewModel:
     pca_components : (L, K, window^2) float32
         Orthonormal rows, zero-padded past each landmark's ``n_components``.
     n_components : (L,) int
-    stage_weights : (S, L*K, 6 + n_nonrigid) float64
+    stage_weights : (S, L*K + L*Ka, 6 + n_nonrigid) float64
+        Rows past ``L*K`` weigh the appearance inputs (zero in stages without them).
     stage_bias : (S, 6 + n_nonrigid) float64
+    app_mean : (L, dim) float32
+        Mean HOG descriptor per landmark (the appearance PCA).
+    app_components : (L, Ka, dim) float32
+        Appearance PCA rows, scaled so that the appearance inputs have the response inputs'
+        mean variance (``Ka = 0`` without appearance stages).
+    stage_appearance : (S,) bool
+        Stages that also regress from the appearance inputs.
     """
 
     name: str
@@ -244,6 +263,39 @@ class ViewModel:
     n_components: np.ndarray
     stage_weights: np.ndarray
     stage_bias: np.ndarray
+    app_mean: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
+    app_components: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 0, 0), np.float32))
+    stage_appearance: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    def appearance(self, descriptors: np.ndarray) -> np.ndarray:
+        """Concatenated appearance projections, (L, dim) -> (L*Ka,) or batched."""
+        proj = np.einsum("...ld,lkd->...lk", descriptors - self.app_mean, self.app_components)
+        return proj.reshape(*proj.shape[:-2], -1)
+
+    def update(self, responses: np.ndarray, regions: np.ndarray, stage: int) -> np.ndarray:
+        """The parameter update of ``stage`` from the maps and regions at the current points.
+
+        Parameters
+        ----------
+        responses : (L, W, W) float32
+        regions : (L, G, G, C) float32
+            The HOG regions the maps were computed from (their centre descriptors are the
+            appearance inputs).
+        stage : int
+
+        Returns
+        -------
+        (6 + n_nonrigid,) float64
+        """
+        x = self.project(responses)
+        W = self.stage_weights[stage]
+        delta = x @ W[:len(x)] + self.stage_bias[stage]
+        if len(self.stage_appearance) and self.stage_appearance[stage]:
+            g = self.experts.geometry
+            centre = np.full((len(regions), 1), (g.window * g.window) // 2)
+            delta += self.appearance(descriptors_at(regions, centre, g)[:, 0]) @ W[len(x):]
+        return delta
 
     def project(self, responses: np.ndarray) -> np.ndarray:
         """Concatenated PCA projections of response maps, (L, W, W) -> (L*K,) or batched."""
@@ -469,21 +521,22 @@ class DRMF:
         return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
-    def _maps(self, fmap: np.ndarray, state: _FitState) -> tuple[np.ndarray, np.ndarray]:
+    def _maps(self, fmap: np.ndarray, state: _FitState
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pts = self.pdm_.project(state.p)
-        return state.view.experts.responses(gather_regions(fmap, pts, self.geometry)), pts
+        regions = gather_regions(fmap, pts, self.geometry)
+        return state.view.experts.responses(regions), pts, regions
 
     def _drmf_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
-        responses, pts = self._maps(fmap, state)
-        view = state.view
-        delta = view.project(responses) @ view.stage_weights[it] + view.stage_bias[it]
+        responses, pts, regions = self._maps(fmap, state)
+        delta = state.view.update(responses, regions, it)
         state.p = compose(state.p, delta, self.config.reference.face_size)
         state.score = self._score_at(responses, pts, self.pdm_.project(state.p))
 
     def _rlms_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
         cfg = self.config
         sigma = cfg.rlms.sigmas_px[it]
-        responses, pts = self._maps(fmap, state)
+        responses, pts, _ = self._maps(fmap, state)
         grid = np.rint(pts)[:, None, :] + self.geometry.offsets()[None]       # (L, W*W, 2)
         d2 = np.square(grid - pts[:, None, :]).sum(axis=2)
         w = responses.reshape(len(pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
@@ -526,6 +579,9 @@ class DRMF:
             arrays[pre + "pca/n_components"] = view.n_components
             arrays[pre + "cascade/weights"] = view.stage_weights
             arrays[pre + "cascade/bias"] = view.stage_bias
+            arrays[pre + "cascade/appearance"] = view.stage_appearance.astype(np.uint8)
+            arrays[pre + "appearance/mean"] = view.app_mean
+            arrays[pre + "appearance/components"] = view.app_components
         if self.detector is not None:
             for key, value in self.detector.to_arrays().items():
                 arrays[f"detector/{key}"] = value
@@ -551,6 +607,9 @@ class DRMF:
         art = read_artefact(path, FORMAT, FORMAT_VERSION, hint=_HINT)
         try:
             config = _config_from_dict(DRMFConfig, art.config)
+            if art.format_version < 2:  # trained before appearance stages existed
+                config = dataclasses.replace(config, cascade=dataclasses.replace(
+                    config.cascade, appearance_stages=0))
             model = cls(config)
             a = art.arrays
             model.pdm_ = PDM.from_arrays(a, "pdm/")
@@ -559,6 +618,17 @@ class DRMF:
             model.views_ = []
             for name in names:
                 pre = f"views/{name}/"
+                n_stages = len(a[pre + "cascade/weights"])
+                if art.format_version >= 2:
+                    appearance = dict(
+                        app_mean=np.asarray(a[pre + "appearance/mean"], np.float32),
+                        app_components=np.asarray(a[pre + "appearance/components"],
+                                                  np.float32),
+                        stage_appearance=np.asarray(a[pre + "cascade/appearance"]).astype(bool))
+                    if len(appearance["stage_appearance"]) != n_stages:
+                        raise ValueError(f"{pre}cascade/appearance has the wrong length")
+                else:  # version 1: response maps only
+                    appearance = dict(stage_appearance=np.zeros(n_stages, bool))
                 model.views_.append(ViewModel(
                     name=name, yaw=float(a[pre + "yaw"]),
                     experts=PatchExperts.from_arrays(a, pre + "experts/", geometry),
@@ -566,7 +636,8 @@ class DRMF:
                     pca_components=np.asarray(a[pre + "pca/components"], np.float32),
                     n_components=np.asarray(a[pre + "pca/n_components"]),
                     stage_weights=np.asarray(a[pre + "cascade/weights"], np.float64),
-                    stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64)))
+                    stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64),
+                    **appearance))
             if not model.views_:
                 raise KeyError("views")
             det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
@@ -746,9 +817,13 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     report(f"{name}: patch experts", 0, 1)
     experts.fit(pos, neg)
     report(f"{name}: patch experts", 1, 1)
+    c = cfg.cascade
+    n_app = cfg.dictionary.appearance_components if c.appearance_stages else 0
+    # appearance PCA from the expert samples: aligned descriptors and one misaligned per face
+    app_mean, app_comp = _fit_appearance(pos, neg[::cfg.experts.n_negatives], n_app)
+    app_scaled = False
 
     # ---- cascade (Algorithm 1)
-    c = cfg.cascade
     n_per = c.n_perturbations
     if len(members) * n_per > c.max_samples:
         n_per = max(1, c.max_samples // len(members))
@@ -777,17 +852,32 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     stages_w, stages_b, stage_metrics = [], [], []
     pca = None
     face = cfg.reference.face_size
+    app_flags = np.arange(c.n_stages) >= c.n_stages - c.appearance_stages
     for stage in range(c.n_stages):
         resp = np.empty((len(params), n_lm, g.window, g.window), np.float32)
+        app = np.empty((len(params), n_lm * n_app if app_flags[stage] else 0), np.float32)
+        app_view = ViewModel(name, yaw, experts, *(pca or (0, 0, 0)), np.zeros((0, 1, 1)),
+                             np.zeros((0, 1)), app_mean, app_comp)
         for i, (j, p) in enumerate(zip(owners, params, strict=True)):
             s = members[j]
             fmap = model.features(images[s.image], frames[i], s.flip_width)
-            resp[i] = experts.responses(gather_regions(fmap, model.pdm_.project(p), g))
+            regions = gather_regions(fmap, model.pdm_.project(p), g)
+            resp[i] = experts.responses(regions)
+            if app_flags[stage]:
+                app[i] = app_view.appearance(descriptors_at(regions, centre, g)[:, 0])
             report(f"{name}: stage {stage + 1} responses", i + 1, len(params))
         if pca is None:
             pca = _fit_dictionary(resp, cfg.dictionary, rng)
         view = ViewModel(name, yaw, experts, *pca, np.zeros((0, 1, 1)), np.zeros((0, 1)))
         X = view.project(resp).astype(np.float64)
+        if app_flags[stage]:
+            if not app_scaled:  # give the appearance inputs the responses' mean variance
+                ratio = np.sqrt(X.var(axis=0).mean() / max(app.var(axis=0).mean(), 1e-12))
+                app_comp = (app_comp * ratio).astype(np.float32)
+                app_scaled = True
+            else:
+                ratio = 1.0
+            X = np.hstack([X, app.astype(np.float64) * ratio])
         Y = np.stack([update_target(p, model.to_canvas(members[j].p_reg, frames[i]), face)
                       for i, (j, p) in enumerate(zip(owners, params, strict=True))])
         W, b, alpha = _fit_regressor(X, Y, c, cfg.seed, image_of)
@@ -803,8 +893,11 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
         if stage + 1 < c.n_stages:
             for i in converged:  # Algorithm 1: converged samples leave, fresh ones replace them
                 frames[i], params[i] = perturb(int(owners[i]))
-    view = ViewModel(name, yaw, experts, pca[0], pca[1], pca[2], np.stack(stages_w),
-                     np.stack(stages_b))
+    width = max(len(w) for w in stages_w)
+    weights = np.stack([np.vstack([w, np.zeros((width - len(w), w.shape[1]))])
+                        for w in stages_w])
+    view = ViewModel(name, yaw, experts, pca[0], pca[1], pca[2], weights, np.stack(stages_b),
+                     app_mean, app_comp, app_flags)
     return view, {"n_samples": len(members), "n_expert_samples": n_exp,
                   "n_components_mean": float(pca[2].mean()), "stages": stage_metrics}
 
@@ -819,6 +912,34 @@ def _rmse(model: DRMF, params: list[np.ndarray], frames: list[np.ndarray], owner
         d = model.pdm_.project(p_img) - members[j].points
         out[i] = np.sqrt(np.square(d).sum(axis=1).mean()) * face / p_img[0]
     return out
+
+
+def _fit_appearance(positives: np.ndarray, negatives: np.ndarray, n_components: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-landmark PCA of HOG descriptors (aligned and misaligned samples).
+
+    Parameters
+    ----------
+    positives, negatives : (n, L, dim) and (m, L, dim) float
+    n_components : int
+        Components kept per landmark (0: none, empty arrays).
+
+    Returns
+    -------
+    mean : (L, dim) float32, components : (L, n_components, dim) float32
+    """
+    n_lm, dim = positives.shape[1:]
+    if n_components == 0:
+        return np.zeros((n_lm, dim), np.float32), np.zeros((n_lm, 0, dim), np.float32)
+    data = np.concatenate([positives, negatives]).astype(np.float64)
+    mean = data.mean(axis=0)
+    comps = np.zeros((n_lm, n_components, dim))
+    for lm in range(n_lm):
+        _, _, vt = np.linalg.svd(data[:, lm] - mean[lm], full_matrices=False)
+        vt = vt[:n_components]
+        vt *= np.where(vt[np.arange(len(vt)), np.abs(vt).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]
+        comps[lm, :len(vt)] = vt
+    return mean.astype(np.float32), comps.astype(np.float32)
 
 
 def _fit_dictionary(resp: np.ndarray, cfg: DictionaryConfig, rng: np.random.Generator

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from frogcli.errors import ConfigError, NotFittedError
-from frogcli.features.dense_hog import dense_hog, orientation_channels
+from frogcli.features.hog_maps import hog_map, orientation_channels
 from frogcli.models.patch_experts import (
     PatchExperts,
     PatchGeometry,
@@ -26,13 +26,13 @@ def test_orientation_channels_put_an_edge_in_its_bin() -> None:
     np.testing.assert_allclose(ch.sum(axis=2)[:, 16], 200 / 255, rtol=1e-5)
 
 
-def test_dense_hog_is_bounded_and_contrast_invariant() -> None:
+def test_hog_map_is_bounded_and_contrast_invariant() -> None:
     rng = np.random.default_rng(0)
     img = (rng.random((40, 50)) * 120 + 60).astype(np.uint8)
-    f = dense_hog(img, cell=4, n_bins=9, clip=0.4)
+    f = hog_map(img, cell=4, n_bins=9, clip=0.4)
     assert f.shape == (40, 50, 9) and f.dtype == np.float32
     assert f.min() >= 0 and f.max() <= 0.4 + 1e-6
-    g = dense_hog((img.astype(np.float32) * 1.5).clip(0, 255).astype(np.uint8), cell=4)
+    g = hog_map((img.astype(np.float32) * 1.5).clip(0, 255).astype(np.uint8), cell=4)
     assert np.abs(f - g).mean() < 0.1 * f.mean()  # block normalisation removes the gain
 
 
@@ -52,7 +52,7 @@ def _train_experts(rng: np.random.Generator, geometry: PatchGeometry) -> PatchEx
     pos, neg = [], []
     for _ in range(60):
         c = rng.integers(30, 50, 2)
-        fmap = dense_hog(_pattern_image(rng, (int(c[0]), int(c[1]))), cell=geometry.cell)
+        fmap = hog_map(_pattern_image(rng, (int(c[0]), int(c[1]))), cell=geometry.cell)
         regions = gather_regions(fmap, c[None].astype(float), geometry)
         centre = np.array([[geometry.window ** 2 // 2]])
         pos.append(descriptors_at(regions, centre, geometry)[:, 0])
@@ -68,7 +68,7 @@ def test_responses_peak_at_the_true_landmark() -> None:
     for _ in range(10):
         truth = rng.integers(30, 50, 2)
         guess = truth + rng.integers(-6, 7, 2)        # the search starts off the truth
-        fmap = dense_hog(_pattern_image(rng, (int(truth[0]), int(truth[1]))), cell=g.cell)
+        fmap = hog_map(_pattern_image(rng, (int(truth[0]), int(truth[1]))), cell=g.cell)
         resp = experts.responses(gather_regions(fmap, guess[None].astype(float), g))[0]
         peak = g.offsets()[resp.argmax()] + guess
         hits += int(np.abs(peak - truth).max() <= 1)

@@ -39,7 +39,7 @@ import numpy as np
 
 from frogcli.config import config_to_dict
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
-from frogcli.features.dense_hog import dense_hog
+from frogcli.features.hog_maps import hog_map
 from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
 from frogcli.models.patch_experts import (
     PatchExperts,
@@ -399,7 +399,7 @@ class DRMF:
 
     def _hog(self, canvas: np.ndarray) -> np.ndarray:
         g = self.geometry
-        return dense_hog(canvas, cell=g.cell, n_bins=g.n_bins)
+        return hog_map(canvas, cell=g.cell, n_bins=g.n_bins)
 
     def features(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None
                  ) -> np.ndarray:

@@ -48,7 +48,7 @@ def orientation_channels(gray: np.ndarray, n_bins: int = 9) -> np.ndarray:
     return flat.reshape(*img.shape, n_bins)
 
 
-def dense_hog(gray: np.ndarray, cell: int = 4, n_bins: int = 9, clip: float = 0.4,
+def hog_map(gray: np.ndarray, cell: int = 4, n_bins: int = 9, clip: float = 0.4,
               eps: float = 0.05) -> np.ndarray:
     """Dense HOG map: the normalised orientation histogram of the cell centred on each pixel.
 

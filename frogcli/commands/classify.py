@@ -52,8 +52,10 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """P(person), maximum-likelihood body orientation (deg) and the four expert weights
-        of each window (a 1:2 window, person ~3/4 of the height, any size).
+        """P(person), body orientation and the four expert weights of window images.
+
+        Each window is 1:2 with the person ~3/4 of its height, any size; the orientation is
+        the maximum of the 360-bin pdf, in degrees.
 
         Example: frog classify --experts default crops/ --json
         """

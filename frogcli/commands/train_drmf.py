@@ -43,8 +43,9 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """Train a DRMF face model (3-D PDM, HOG patch experts, response-map PCA and a
-        regression cascade per view) and write it as an HDF5 artefact.
+        """Train a DRMF face model from annotated faces into an HDF5 artefact.
+
+        A 3-D PDM, HOG patch experts, response-map PCA and a regression cascade per view.
 
         Example: frog train-drmf --data faces/lfpw --data faces/helen -o drmf.h5
         """

@@ -27,8 +27,10 @@ def register(app: typer.Typer) -> None:
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """Train four orientation experts (front, right, back, left) with bootstrapping and
-        Platt calibration; report validation miss rates and orientation errors.
+        """Train the four orientation experts (front, right, back, left) into an artefact.
+
+        Bootstrapped linear SVMs with Platt calibration; reports validation miss rates and
+        orientation errors.
 
         Data folders come from the config (data.root, default ../shared/data/peds).
         Example: frog train-experts -o experts.h5 --set train.max_rounds=2

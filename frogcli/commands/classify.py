@@ -10,7 +10,7 @@ from rich.table import Table
 from frogcli import console
 from frogcli.commands.common import JsonOption, QuietOption
 from frogcli.errors import DataError
-from frogcli.io.images import is_image_path, read_image
+from frogcli.io.images import images_in, read_image
 from frogcli.models.experts import EXPERT_NAMES, OrientationExperts
 
 
@@ -25,7 +25,7 @@ def collect_images(inputs: list[Path]) -> list[Path]:
     files: list[Path] = []
     for item in inputs:
         if item.is_dir():
-            files.extend(sorted(p for p in item.iterdir() if p.is_file() and is_image_path(p)))
+            files.extend(images_in(item))
         elif item.exists():
             files.append(item)
         else:

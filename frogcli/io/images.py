@@ -18,6 +18,11 @@ def is_image_path(path: Path) -> bool:
     return Path(path).suffix.lower() in IMAGE_SUFFIXES
 
 
+def images_in(folder: Path) -> list[Path]:
+    """Image files directly in ``folder`` (not recursive), sorted by name."""
+    return sorted(p for p in Path(folder).iterdir() if p.is_file() and is_image_path(p))
+
+
 def read_image(path: Path, gray: bool = False) -> np.ndarray:
     """Read an image file.
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from frogcli.errors import DataError
 from frogcli.io.atomic import atomic_path
-from frogcli.io.images import is_image_path
+from frogcli.io.images import images_in
 
 N_POINTS = 68
 LANDMARK_SUFFIXES = (".pts", ".ljson")
@@ -344,7 +344,7 @@ def load_face_set(dirs: list[Path]) -> list[FaceRecord]:
             continue
         if not entry.is_dir():
             raise DataError(f"face folder {entry} does not exist: check the path")
-        for image_path in sorted(p for p in entry.iterdir() if is_image_path(p)):
+        for image_path in images_in(entry):
             annotation = find_landmark_file(image_path)
             if annotation is not None:
                 records.append(_record(image_path.resolve(), annotation))

@@ -21,7 +21,7 @@ from frogcli.features.hog import (
     tight_crop_to_window,
     to_model_window,
 )
-from frogcli.io.images import is_image_path, read_image
+from frogcli.io.images import images_in, read_image
 
 LABELS_FILE = "labels.csv"
 LABEL_COLUMNS = ("file", "orientation_deg")
@@ -83,7 +83,7 @@ def list_images(folder: Path) -> list[Path]:
     folder = Path(folder)
     if not folder.is_dir():
         raise DataError(f"{folder} is not a folder: check the path")
-    files = sorted(p for p in folder.iterdir() if p.is_file() and is_image_path(p))
+    files = images_in(folder)
     if not files:
         raise DataError(f"{folder} holds no image files (png, jpg, ...): check the path")
     return files

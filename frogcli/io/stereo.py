@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 
 from frogcli.errors import DataError
-from frogcli.io.images import is_image_path
+from frogcli.io.images import images_in
 
 _SIDE = re.compile(r"(?i)^(left|right)(.*)$|^(.*?)(left|right)$")
 LAYOUTS_HELP = ("leftNN.*/rightNN.*, left-NNNN.*/right-NNNN.*, NNNN_left.*/NNNN_right.*, "
@@ -83,8 +83,7 @@ def _rel(path: Path, root: Path) -> str:
 
 
 def _images_in(folder: Path) -> list[Path]:
-    return sorted((p for p in folder.iterdir() if p.is_file() and is_image_path(p)),
-                  key=lambda p: _natural_key(p.name))
+    return sorted(images_in(folder), key=lambda p: _natural_key(p.name))
 
 
 def _pair_subfolders(root: Path) -> StereoPairSet | None:

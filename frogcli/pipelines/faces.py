@@ -25,7 +25,7 @@ import numpy as np
 
 from frogcli.errors import ConfigError, DataError, OutputExistsError
 from frogcli.io.atomic import atomic_dir
-from frogcli.io.images import is_image_path, read_image, write_image
+from frogcli.io.images import images_in, is_image_path, read_image, write_image
 from frogcli.io.landmarks import landmark_box, read_landmarks, select_points, write_pts
 
 INITS = ("detector", "gt-box")
@@ -122,7 +122,7 @@ def collect_images(inputs: Sequence[Path]) -> list[Path]:
     images: list[Path] = []
     for entry in map(Path, inputs):
         if entry.is_dir():
-            found = sorted(p for p in entry.iterdir() if p.is_file() and is_image_path(p))
+            found = images_in(entry)
             if not found:
                 raise DataError(f"folder {entry} has no images: pass image files or folders "
                                 "of images")

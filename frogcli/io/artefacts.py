@@ -190,3 +190,25 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
+
+
+#: Folder of the default models shipped with the package (``--model default`` and the like).
+SHIPPED_MODELS = Path(__file__).resolve().parent.parent / "resources" / "models"
+
+
+def resolve_model_path(path: str | Path, file_name: str, what: str, build: str) -> Path:
+    """``path`` as a Path, or for ``"default"`` the shipped model ``SHIPPED_MODELS/file_name``.
+
+    Raises
+    ------
+    ArtefactError
+        ``"default"`` was asked for and the shipped file is not built; the message names the
+        model (``what``) and ``build``, the command that builds it.
+    """
+    if str(path) != "default":
+        return Path(path)
+    shipped = SHIPPED_MODELS / file_name
+    if not shipped.is_file():
+        raise ArtefactError(f"the default {what} model {shipped} is not built: run make "
+                            f"models ({build} -o {shipped})")
+    return shipped

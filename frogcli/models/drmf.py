@@ -40,7 +40,13 @@ import numpy as np
 from frogcli.config import config_to_dict
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.hog_maps import hog_map
-from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
+from frogcli.io.artefacts import (
+    SHIPPED_MODELS,
+    Artefact,
+    read_artefact,
+    resolve_model_path,
+    write_artefact,
+)
 from frogcli.models.patch_experts import (
     PatchExperts,
     PatchGeometry,
@@ -53,7 +59,7 @@ FORMAT = "drmf"
 FORMAT_VERSION = 2  # 2: per-stage appearance inputs (version 1 files read as response-only)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
-DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "resources" / "models" / "drmf-default.h5"
+DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
 _HINT = "train one with `frog train-drmf --data DIR -o drmf.h5` or use --model default"
 
 StageCallback = Callable[[str, int, int], None]
@@ -603,7 +609,7 @@ class DRMF:
         ArtefactError
             Missing file, another format, a newer version, or missing arrays.
         """
-        path = DEFAULT_MODEL if str(path) == "default" else Path(path)
+        path = resolve_model_path(path, DEFAULT_MODEL.name, "DRMF", "frog train-drmf --data DIR")
         art = read_artefact(path, FORMAT, FORMAT_VERSION, hint=_HINT)
         try:
             config = _config_from_dict(DRMFConfig, art.config)

@@ -31,11 +31,18 @@ from sklearn.svm import LinearSVC
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.hog import HogFeatures, HogParams, WindowConvention, to_model_windows
 from frogcli.features.windows import mine_hard_negatives, sample_windows
-from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
+from frogcli.io.artefacts import (
+    Artefact,
+    read_artefact,
+    resolve_model_path,
+    write_artefact,
+)
 from frogcli.io.peds import PersonWindows
 
 EXPERTS_FORMAT = "orientation-experts"
 EXPERTS_FORMAT_VERSION = 1
+#: File name of the shipped default model in the package's resources/models/.
+DEFAULT_FILE = "experts-default.h5"
 EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
 EXPERT_NAMES = ("front", "right", "back", "left")
 N_BINS = 360
@@ -604,12 +611,7 @@ class OrientationExperts:
         ArtefactError
             Missing, foreign or newer file, or missing arrays.
         """
-        if str(path) == "default":
-            path = default_experts_path()
-            if not path.is_file():
-                raise ArtefactError(f"the default experts model {path} is not built: run make "
-                                    f"models (frog train-experts -o {path})")
-        path = Path(path)
+        path = resolve_model_path(path, DEFAULT_FILE, "experts", "frog train-experts")
         art = read_artefact(path, EXPERTS_FORMAT, EXPERTS_FORMAT_VERSION, hint=_FIX)
         try:
             a, arr = art.attrs, art.arrays
@@ -671,6 +673,3 @@ def _orientation_targets(angles_deg: np.ndarray, soft_diagonals: bool
     return np.asarray(rows, int), np.asarray(labels, int), np.asarray(weights, float)
 
 
-def default_experts_path() -> Path:
-    """Where the shipped default experts artefact lives."""
-    return Path(__file__).resolve().parent.parent / "resources" / "models" / "experts-default.h5"

@@ -27,6 +27,7 @@ import numpy as np
 
 from frogcli.errors import ConfigError, DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.plots import agg_figure
 from frogcli.io.atomic import atomic_dir, check_writable
 from frogcli.io.images import is_image_path, read_image
 from frogcli.io.landmarks import (
@@ -377,11 +378,7 @@ _STYLES = (("#0b5394", "-"), ("#cc0000", "--"), ("#6aa84f", "-."), ("#7f6000", "
 
 def plot_ced(evaluation: FaceEvaluation, path: Path) -> None:
     """A publication-style CED plot (one curve per fitter) as PNG, with matplotlib's Agg."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(4.6, 3.5), dpi=200)
-    FigureCanvasAgg(fig)
+    fig = agg_figure((4.6, 3.5), dpi=200)
     ax = fig.add_subplot(1, 1, 1)
     for k, s in enumerate(evaluation.scores):
         grid, share = ced_curve(s.errors)

@@ -27,6 +27,7 @@ import numpy as np
 from frogcli.config import load_config
 from frogcli.errors import DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.plots import agg_figure
 from frogcli.geometry.disparity import (
     DEFAULT_METHOD,
     METHODS,
@@ -269,16 +270,11 @@ def evaluate_scene(scene: StereoScene, methods: list[str], config: DisparityConf
 def error_figure(path: Path, scene: str, estimates: dict[str, np.ndarray], gt: np.ndarray,
                  summary: dict) -> None:
     """PNG with, per method, the disparity and its error map (bad2 pixels in red)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     known = np.isfinite(gt)
     top = float(np.max(gt[known]))
     gt_or_zero = np.where(known, gt, 0)
-    fig, axes = plt.subplots(len(estimates), 2, figsize=(9, 3.6 * len(estimates)),
-                             squeeze=False)
+    fig = agg_figure((9, 3.6 * len(estimates)))
+    axes = fig.subplots(len(estimates), 2, squeeze=False)
     by_method = {r["method"]: r for r in summary["methods"]}
     for (method, est), (ax_d, ax_e) in zip(estimates.items(), axes, strict=True):
         shown = np.where(np.isfinite(est), est, np.nan)
@@ -300,7 +296,6 @@ def error_figure(path: Path, scene: str, estimates: dict[str, np.ndarray], gt: n
     fig.suptitle(f"{scene}: red = invalid or off by > 2 px")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
-    plt.close(fig)
 
 
 def _rows(summary: dict) -> list[tuple[str, str]]:

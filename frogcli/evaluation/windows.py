@@ -18,6 +18,7 @@ from frogcli.errors import DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
 from frogcli.evaluation.detection import MissRateCurve, daimler_scores, miss_rate_curve
 from frogcli.evaluation.orientation import OrientationScores, orientation_scores
+from frogcli.evaluation.plots import agg_figure
 from frogcli.features.hog import HogFeatures, HogParams, to_model_window
 from frogcli.features.windows import sample_windows
 from frogcli.io.atomic import atomic_dir
@@ -145,12 +146,8 @@ def _write_curves_csv(path: Path, ours: MissRateCurve, peer: MissRateCurve | Non
 
 
 def _plot_curves(path: Path, ours: MissRateCurve, peer: MissRateCurve | None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 4.5), dpi=110)
+    fig = agg_figure((5.5, 4.5), dpi=110)
+    ax = fig.subplots()
     for name, curve in (("orientation experts", ours), ("OpenCV Daimler HOG", peer)):
         if curve is None:
             continue
@@ -166,7 +163,6 @@ def _plot_curves(path: Path, ours: MissRateCurve, peer: MissRateCurve | None) ->
     ax.legend(loc="upper right")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def _evaluate_orientation(path: Path, options: EvalOptions) -> EvalReport:
@@ -200,13 +196,9 @@ def _evaluate_orientation(path: Path, options: EvalOptions) -> EvalReport:
 
 
 def _plot_confusion(path: Path, scores: OrientationScores) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     m = scores.confusion8
-    fig, ax = plt.subplots(figsize=(5, 4.5), dpi=110)
+    fig = agg_figure((5, 4.5), dpi=110)
+    ax = fig.subplots()
     ax.imshow(m / np.maximum(m.sum(axis=1, keepdims=True), 1), cmap="Blues", vmin=0, vmax=1)
     ticks = [f"{45 * k}" for k in range(8)]
     ax.set_xticks(range(8), ticks)
@@ -220,7 +212,6 @@ def _plot_confusion(path: Path, scores: OrientationScores) -> None:
     ax.set_title(f"MAE {scores.mae_deg:.1f}°, 4-class {100 * scores.accuracy4:.1f} %")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 register_kind(DatasetKind(

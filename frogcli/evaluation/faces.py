@@ -28,7 +28,7 @@ import numpy as np
 from frogcli.errors import ConfigError, DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
 from frogcli.evaluation.plots import agg_figure
-from frogcli.io.atomic import atomic_dir, check_writable
+from frogcli.io.atomic import atomic_dir, check_dir_writable
 from frogcli.io.images import is_image_path, read_image
 from frogcli.io.landmarks import (
     FaceRecord,
@@ -434,8 +434,8 @@ def _evaluate_many(paths: list[Path], options: EvalOptions) -> EvalReport:
         raise DataError(f"no annotated faces in {', '.join(map(str, paths))}: expected images "
                         "with .pts/.ljson beside them or dlib XML with parts")
     output = None if options.output is None else Path(options.output)
-    if output is not None and output.is_dir() and any(output.iterdir()):
-        check_writable(output, options.force)   # fail before the fitting, not after it
+    if output is not None:
+        check_dir_writable(output, options.force)   # fail before the fitting, not after it
     from frogcli.models.drmf import DRMF
 
     model = DRMF.load(extra.get("model") or "default")

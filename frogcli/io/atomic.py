@@ -47,11 +47,10 @@ def atomic_path(path: Path, force: bool = False) -> Iterator[Path]:
             tmp.unlink()
 
 
-@contextmanager
-def atomic_dir(path: Path, force: bool = False) -> Iterator[Path]:
-    """Yield a temporary folder beside ``path``; on success it replaces ``path``.
+def check_dir_writable(path: Path, force: bool) -> None:
+    """Raise unless ``path`` may become an output folder: absent, empty, or ``force``.
 
-    An existing non-empty output folder is only replaced with ``force``.
+    Commands call it before long work so that a refusal comes first, not after the work.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -59,6 +58,16 @@ def atomic_dir(path: Path, force: bool = False) -> Iterator[Path]:
     if path.is_dir() and any(path.iterdir()) and not force:
         raise OutputExistsError(f"{path} already exists and is not empty: pass --force to "
                                 "replace it")
+
+
+@contextmanager
+def atomic_dir(path: Path, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; on success it replaces ``path``.
+
+    An existing non-empty output folder is only replaced with ``force``.
+    """
+    path = Path(path)
+    check_dir_writable(path, force)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:

@@ -23,8 +23,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from frogcli.errors import ConfigError, DataError, OutputExistsError
-from frogcli.io.atomic import atomic_dir
+from frogcli.errors import ConfigError, DataError
+from frogcli.io.atomic import atomic_dir, check_dir_writable
 from frogcli.io.images import images_in, is_image_path, read_image, write_image
 from frogcli.io.landmarks import landmark_box, read_landmarks, select_points, write_pts
 
@@ -256,12 +256,7 @@ def check_fit_options(output: Path, init: str, fitter: str, n_points: int,
         raise ConfigError(f"--fitter {fitter!r}: choose one of {', '.join(FIT_FITTERS)}")
     if n_points not in (68, 66):
         raise ConfigError(f"--points {n_points}: frog fit writes 68 or 66 points")
-    output = Path(output)
-    if output.exists() and not output.is_dir():
-        raise OutputExistsError(f"{output} exists and is not a folder: choose another -o")
-    if output.is_dir() and any(output.iterdir()) and not force:
-        raise OutputExistsError(f"{output} already exists and is not empty: pass --force to "
-                                "replace it")
+    check_dir_writable(output, force)
 
 
 def fit_detected(model: Any, image: np.ndarray, box: Sequence[float], fitter: str = "drmf",

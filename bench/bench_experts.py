@@ -1,7 +1,9 @@
 """Benchmark of the orientation experts against OpenCV's Daimler detector, same run.
 
 1. Speed, one core, batch of 10,000 48×96 windows: HOG + four experts (+ the shared term,
-   calibration, pdf) vs OpenCV's Daimler HOG + its linear SVM; ms/window and the ratio.
+   calibration: P(person), what a detector scans with) vs OpenCV's Daimler HOG + its linear
+   SVM; ms/window and the ratio. Also everything (P(person) + the orientation term, weights,
+   pdf), what the windows a detector keeps then cost.
 2. Accuracy on the validation split of ``configs/experts.yaml`` (by person / source image /
    negative image, the split the model never saw): miss rate at FPPW 1e-3 / 1e-2 of the
    experts, of OpenCV's Daimler detector, and of a plain HOG + one linear SVM trained on the
@@ -64,13 +66,19 @@ def bench_speed(model: OrientationExperts, images: list[np.ndarray], n: int = 10
         return x @ daimler_w[:-1] + daimler_w[-1]
 
     def experts() -> np.ndarray:
-        return model.predict(windows).person_probability
+        return model.person_probability(windows)
+
+    def everything() -> np.ndarray:
+        return model.predict(windows).pdf
 
     t_daimler = _best_of(daimler)
     t_experts = _best_of(experts)
+    t_all = _best_of(everything, repeats=1)
     return {"windows": n, "experts_ms_per_window": 1e3 * t_experts / n,
             "daimler_ms_per_window": 1e3 * t_daimler / n, "ratio_experts_to_daimler":
-            t_experts / t_daimler}
+            t_experts / t_daimler,
+            "with_orientation_ms_per_window": 1e3 * t_all / n,
+            "ratio_with_orientation_to_daimler": t_all / t_daimler}
 
 
 def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
@@ -80,10 +88,9 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     negs = sample_windows(data.val_negatives, config.split.val_negatives, model.window, rng)
     hog = HogFeatures(model.window, HogParams())
     x_val_pos, x_val_neg = hog.compute(data.val.windows), hog.compute(negs)
-    out_pos = model.outputs_from_scores(model.svm_scores(model.features(data.val.windows)))
-    out_neg = model.outputs_from_scores(model.svm_scores(model.features(negs)))
+    out_pos = model.predict(data.val.windows)
     result = {}
-    ours = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)
+    ours = miss_rate_curve(out_pos.person_probability, model.person_probability(negs))
     peer = miss_rate_curve(daimler_scores(x_val_pos), daimler_scores(x_val_neg))
     result["experts"] = {"miss_1e-3": ours.miss_at(1e-3), "miss_1e-2": ours.miss_at(1e-2),
                          "auc": ours.auc()}
@@ -171,7 +178,9 @@ def main() -> None:
     print(f"speed, 1 core, batch {s['windows']}: experts "
           f"{s['experts_ms_per_window']:.4f} ms/window, OpenCV Daimler "
           f"{s['daimler_ms_per_window']:.4f} ms/window, ratio "
-          f"{s['ratio_experts_to_daimler']:.2f}", flush=True)
+          f"{s['ratio_experts_to_daimler']:.2f}; with the orientation term "
+          f"{s['with_orientation_ms_per_window']:.4f} ms/window, ratio "
+          f"{s['ratio_with_orientation_to_daimler']:.2f}", flush=True)
     if not args.skip_accuracy:
         report["accuracy"] = bench_accuracy(model, config)
         for name, numbers in report["accuracy"].items():

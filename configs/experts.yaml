@@ -35,7 +35,11 @@ train:
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
   orientation_term: true      # four jointly trained linear orientation experts (multinomial)
   orientation_signed: true    # ... on HOG + signed HOG (18 bins over 0..360 deg)
-  orientation_C: 0.1
+  orientation_head: true      # ... + the head's HOG at 2x resolution and its colour (skin, Lab)
+  orientation_colour_weight: 5.0  # scale of the head colour block
+  orientation_classes: 8      # 8 sectors of 45 deg (a diagonal's probability split on both experts) | 4
+  orientation_map: chi2       # linear on the features | on their additive chi2 map
+  orientation_C: 1.0
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000

@@ -22,6 +22,7 @@ from frogcli.features.hog import (
     tight_crop_to_window,
     to_model_window,
 )
+from frogcli.features.orientation import HeadHog, split_diagonals
 from frogcli.features.windows import dense_hog, pyramid, sample_windows
 from frogcli.models.calibration import platt_apply, platt_fit
 from frogcli.models.experts import (
@@ -227,10 +228,44 @@ def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> 
     assert loaded.window == tiny_model.window
     assert loaded.config.hog == tiny_model.config.hog
     assert loaded.metrics_["bootstrap_rounds"] == 1
-    assert loaded.orientation_signed_ and loaded.term_coef_.shape == (4, 1980 + 3960)
+    raw = 1980 + 3960 + HeadHog().n_features + 48
+    assert loaded.orientation_signed_ and loaded.term_head_ and loaded.term_map_ == "chi2"
+    assert loaded.term_coef_.shape == (8, 3 * raw) and loaded.term_dims_ == raw
+    np.testing.assert_array_equal(loaded.orient_split_, split_diagonals(8))
     with h5py.File(path) as h5:
         assert h5.attrs["frog_format"] == "orientation-experts"
         assert h5.attrs["window_person_fraction"] == 0.75
+
+
+def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
+    """Format 1 (four-class linear term on HOG + signed HOG) files load and predict as before."""
+    config = ExpertsModelConfig(
+        train=TrainSection(C=0.1, random_negatives=600, max_rounds=1, orientation_head=False,
+                           orientation_classes=4, orientation_map="linear"),
+        calibration=CalibrationSection(random_negatives=400))
+    model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
+                                           person_windows(12, 2), clutter_images(3, 3))
+    path = tmp_path / "v1.h5"
+    model.save(path)
+    with h5py.File(path, "r+") as h5:
+        del h5["calibration/orient_split"]
+        for key in ("orientation_head", "orientation_colour_weight", "orientation_map"):
+            del h5.attrs[key]
+        h5.attrs["frog_format_version"] = 1
+    loaded = OrientationExperts.load(path)
+    assert loaded.term_map_ == "linear" and not loaded.term_head_
+    windows = person_windows(3, 9).windows
+    np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
+                               atol=1e-12)
+
+
+def test_person_probability_skips_the_orientation_term(tiny_model: OrientationExperts) -> None:
+    windows = np.concatenate([person_windows(3, 5).windows,
+                              sample_windows(clutter_images(2, 6), 20, tiny_model.window,
+                                             np.random.default_rng(0))])
+    np.testing.assert_allclose(tiny_model.person_probability(windows),
+                               tiny_model.predict(windows).person_probability, atol=1e-12)
+    assert tiny_model.features(windows, orientation=False).shape[1] == 1980
 
 
 def test_load_rejects_other_format(tmp_path: Path) -> None:
@@ -246,7 +281,7 @@ def test_load_rejects_other_format(tmp_path: Path) -> None:
 def test_default_model_ships_and_loads() -> None:
     model = OrientationExperts.load("default")
     assert model.coef_.shape == (5, 1980)
-    assert model.orientation_signed_ and model.term_coef_.shape == (4, 1980 + 3960)
+    assert model.term_head_ and model.term_coef_.shape == (8, 3 * model.term_dims_)
     assert model.provenance_["fit_viper"] > 0
 
 

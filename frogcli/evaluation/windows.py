@@ -81,9 +81,8 @@ def evaluate_windows(model: OrientationExperts, positives: np.ndarray,
     -------
     ours, daimler : MissRateCurve (daimler ``None`` when the window is not 48×96)
     """
-    out_pos = model.predict(positives)
-    out_neg = model.predict(negatives)
-    ours = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)
+    ours = miss_rate_curve(model.person_probability(positives),
+                           model.person_probability(negatives))
     if (model.window.width, model.window.height) != (48, 96):
         return ours, None
     daimler = HogFeatures(model.window, HogParams())

@@ -30,6 +30,12 @@ from sklearn.svm import LinearSVC
 
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.hog import HogFeatures, HogParams, WindowConvention, to_model_windows
+from frogcli.features.orientation import (
+    OrientationFeatures,
+    additive_chi2_map,
+    orientation_classes,
+    split_diagonals,
+)
 from frogcli.features.windows import mine_hard_negatives, sample_windows
 from frogcli.io.artefacts import (
     Artefact,
@@ -40,12 +46,18 @@ from frogcli.io.artefacts import (
 from frogcli.io.peds import PersonWindows
 
 EXPERTS_FORMAT = "orientation-experts"
-EXPERTS_FORMAT_VERSION = 1
+EXPERTS_FORMAT_VERSION = 2
 #: File name of the shipped default model in the package's resources/models/.
 DEFAULT_FILE = "experts-default.h5"
 EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
 EXPERT_NAMES = ("front", "right", "back", "left")
 N_BINS = 360
+#: Windows scored at once (bounds the memory of the orientation term's features).
+CHUNK = 2048
+#: Rows mapped at once by the χ² map (its output stays in the cache: 3-5× faster).
+_MAP_CHUNK = 64
+#: Logit of an orientation class the term never saw in training (probability ~1e-22).
+_ABSENT_LOGIT = -50.0
 _FIX = "train one with frog train-experts -o experts.h5, or pass --experts default"
 
 StageProgress = Callable[[str, int, int], None]
@@ -90,6 +102,20 @@ class TrainSection:
         Add the signed-gradient HOG of the same layout (18 bins over 0..360°, 3960 dims) to
         the orientation term's features: unsigned HOG cannot tell a face from the back of a
         head, the main error of the SVM experts (val MAE 35.5° -> 27.4°).
+    orientation_head : bool
+        Add the head's HOG at twice the resolution (unsigned and signed) and its colour (skin
+        share, Lab) to the term's features (``frogcli.features.orientation``): the back of a
+        head taken for a face was the main error left (5-fold CV by person on VIPeR: front /
+        back accuracy 86.5 % -> 90.5 %).
+    orientation_colour_weight : float
+        Scale of the head colour block in those features.
+    orientation_classes : {4, 8}
+        Classes of the term: the four experts (diagonals as half targets of both
+        neighbours), or eight 45° sectors whose probabilities are split onto the four
+        experts' weights (a diagonal's half to each neighbour).
+    orientation_map : {"linear", "chi2"}
+        The term is linear on the features, or on their explicit additive-χ² map
+        (three times the dims; the histogram kernel of HOG, still a linear model).
     orientation_C : float
         Its inverse regularisation.
     shift_copies, shift_px : int
@@ -112,7 +138,11 @@ class TrainSection:
     shared_term: bool = True
     orientation_term: bool = True
     orientation_signed: bool = True
-    orientation_C: float = 0.1
+    orientation_head: bool = True
+    orientation_colour_weight: float = 5.0
+    orientation_classes: int = 8
+    orientation_map: Literal["linear", "chi2"] = "chi2"
+    orientation_C: float = 1.0
     shift_copies: int = 1
     shift_px: int = 2
     max_iter: int = 3000
@@ -121,6 +151,12 @@ class TrainSection:
         if self.C <= 0 or self.random_negatives < 100 or self.max_rounds < 0:
             raise ConfigError("train.C must be > 0, train.random_negatives >= 100, "
                               "train.max_rounds >= 0")
+        if self.orientation_classes not in (4, 8):
+            raise ConfigError(f"train.orientation_classes {self.orientation_classes}: "
+                              "expected 4 or 8")
+        if self.orientation_map not in ("linear", "chi2"):
+            raise ConfigError(f"train.orientation_map {self.orientation_map!r}: expected "
+                              "linear or chi2")
 
 
 @dataclass(frozen=True)
@@ -263,17 +299,24 @@ class OrientationExperts:
         Linear weights on HOG: the four expert SVMs (front, right, back, left), then the
         shared person/background SVM when trained with one (``n_svm_`` rows in all).
     intercept_ : (M,) float32
-    term_coef_, term_intercept_ : (4, D') float32, (4,) float32 or None
-        The orientation term on the model features (HOG, then signed HOG when
-        ``orientation_signed_``); its scores follow the SVM scores.
+    term_coef_, term_intercept_ : (K, D') float32, (K,) float32 or None
+        The orientation term (K = 4 or 8 classes) on the model features (HOG, then signed
+        HOG when ``orientation_signed_``, then the head blocks when ``term_head_``), or on
+        their additive-χ² map when ``term_map_ == "chi2"``; its scores follow the SVM scores.
     orientation_signed_ : bool
         Whether the model features include the signed HOG.
+    term_head_ : bool
+        Whether they include the head HOG and colour.
+    term_map_ : {"linear", "chi2"}
     person_coef_, person_intercept_ : (n_svm_,) float, float
         Platt scaling of the SVM scores to P(person).
     orient_rows_ : (K,) int
         Rows of the scores that enter the mixture weights (the experts, the orientation term).
-    orient_coef_, orient_intercept_ : (4, K) float, (4,) float
-        Multinomial Platt scaling of those scores to the mixture weights.
+    orient_coef_, orient_intercept_ : (C, K) float, (C,) float
+        Multinomial Platt scaling of those scores to C class probabilities.
+    orient_split_ : (C, 4) float
+        Class probabilities -> the four mixture weights (identity for C = 4; with 8 classes
+        a diagonal's probability goes half to each neighbouring expert).
     metrics_ : dict
         Training counts and bootstrapping history.
     """
@@ -281,11 +324,15 @@ class OrientationExperts:
     def __init__(self, config: ExpertsModelConfig | None = None) -> None:
         self.config = config or ExpertsModelConfig()
         self._hog: HogFeatures | None = None
-        self._signed_hog: HogFeatures | None = None
         self._basis_cache: np.ndarray | None = None
+        self._term_features: OrientationFeatures | None = None
         self.term_coef_: np.ndarray | None = None
         self.term_intercept_: np.ndarray | None = None
         self.orientation_signed_ = False
+        self.term_head_ = False
+        self.term_colour_weight_ = 5.0
+        self.term_map_ = "linear"
+        self.orient_split_ = np.eye(4)
 
     # ----------------------------------------------------------------- features and scores
     @property
@@ -311,27 +358,49 @@ class OrientationExperts:
             return windows
         return to_model_windows(list(windows), self.window, strict, names)
 
-    def features(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
-        """Model features of the windows: HOG ``(N, D)`` float32, then the signed HOG
-        ``(N, D')`` when the orientation term uses it."""
+    def _orientation_features(self) -> OrientationFeatures:
+        if self._term_features is None:
+            self._term_features = OrientationFeatures(self.config.window, self.config.hog,
+                                                      self.term_head_, self.term_colour_weight_)
+        return self._term_features
+
+    def features(self, windows: Sequence[np.ndarray] | np.ndarray,
+                 orientation: bool = True) -> np.ndarray:
+        """Model features of the windows: HOG ``(N, D)`` float32, then (with ``orientation``
+        and a term that uses them) the signed HOG and the head blocks of the term."""
         windows = self.prepare(windows)
         hog = self._features().compute(windows)
-        if not self.orientation_signed_:
+        if not (orientation and self.orientation_signed_):
             return hog
-        if self._signed_hog is None:
-            self._signed_hog = HogFeatures(self.config.window, self.config.hog, signed=True)
-        return np.hstack([hog, self._signed_hog.compute(windows)])
+        return self._orientation_features().compute(windows, hog)
+
+    def _term_input(self, features: np.ndarray) -> np.ndarray:
+        return additive_chi2_map(features) if self.term_map_ == "chi2" else features
 
     def svm_scores(self, features: np.ndarray) -> np.ndarray:
-        """Raw scores ``(N, M [+ 4])`` of model features ``(N, D [+ D'])``: the SVM rows on
-        the HOG part, then the orientation term's four rows when the features hold all the
+        """Raw scores ``(N, M [+ K])`` of model features ``(N, D [+ D'])``: the SVM rows on
+        the HOG part, then the orientation term's K rows when the features hold all the
         term needs (HOG alone suffices for P(person) and for mining)."""
         self._check_fitted()
         d = self.coef_.shape[1]
         scores = features[:, :d] @ self.coef_.T + self.intercept_
-        if self.term_coef_ is not None and features.shape[1] == self.term_coef_.shape[1]:
-            scores = np.hstack([scores, features @ self.term_coef_.T + self.term_intercept_])
+        if self.term_coef_ is not None and features.shape[1] == self.term_dims_:
+            term = np.vstack([self._term_input(features[i:i + _MAP_CHUNK]) @ self.term_coef_.T
+                              for i in range(0, len(features), _MAP_CHUNK)])
+            scores = np.hstack([scores, term + self.term_intercept_])
         return scores
+
+    @property
+    def term_dims_(self) -> int:
+        """Length of the raw feature vector the orientation term reads (0: no term)."""
+        if self.term_coef_ is None:
+            return 0
+        mapped = self.term_coef_.shape[1]
+        return mapped // 3 if self.term_map_ == "chi2" else mapped
+
+    def _person(self, scores: np.ndarray) -> np.ndarray:
+        logit = scores[:, :self.n_svm_] @ self.person_coef_ + self.person_intercept_
+        return 1.0 / (1.0 + np.exp(-logit))
 
     def person_margin(self, scores: np.ndarray) -> np.ndarray:
         """The largest person/background SVM score of each row of ``scores`` (N, M)."""
@@ -339,10 +408,9 @@ class OrientationExperts:
 
     def outputs_from_scores(self, scores: np.ndarray) -> ExpertsOutput:
         """P(person), weights, pdf and ML orientation from SVM scores ``(N, M)``."""
-        logit = scores[:, :self.n_svm_] @ self.person_coef_ + self.person_intercept_
-        person = 1.0 / (1.0 + np.exp(-logit))
+        person = self._person(scores)
         weights = _softmax(scores[:, self.orient_rows_] @ self.orient_coef_.T
-                           + self.orient_intercept_)
+                           + self.orient_intercept_) @ self.orient_split_
         pdf = weights @ self._basis()
         pdf /= pdf.sum(axis=1, keepdims=True)
         return ExpertsOutput(person, pdf.argmax(axis=1).astype(float), weights, pdf)
@@ -363,11 +431,20 @@ class OrientationExperts:
             1:2 windows in the model's convention, any size (INRIA 96×160 crops too).
         """
         self._check_fitted()
-        return self.outputs_from_scores(self.svm_scores(self.features(windows)))
+        windows = self.prepare(windows)
+        parts = [self.outputs_from_scores(self.svm_scores(self.features(windows[i:i + CHUNK])))
+                 for i in range(0, len(windows), CHUNK)]
+        if len(parts) == 1:
+            return parts[0]
+        return ExpertsOutput(*(np.concatenate([getattr(p, f) for p in parts])
+                               for f in ("person_probability", "orientation_deg", "weights",
+                                         "pdf")))
 
     def person_probability(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
-        """P(person) of each window: ``(N,)`` float in [0, 1]."""
-        return self.predict(windows).person_probability
+        """P(person) of each window: ``(N,)`` float in [0, 1]. Needs only the window HOG
+        and the SVMs (the orientation term is not computed)."""
+        self._check_fitted()
+        return self._person(self.svm_scores(self.features(windows, orientation=False)))
 
     def orientation_pdf(self, windows: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
         """Body-orientation pdf of each window: ``(N, 360)``, bin k = k degrees, rows sum 1."""
@@ -454,7 +531,8 @@ class OrientationExperts:
             "shifted_copies": len(shifted),
             "expert_positives": [int(p.sum()) for p in positives],
             "negatives": len(x_neg), "random_negatives": tr.random_negatives,
-            "bootstrap_rounds": rounds, "hard_negatives_per_round": history, **calib,
+            "bootstrap_rounds": rounds, "hard_negatives_per_round": history,
+            "orientation_classes_seen": getattr(self, "term_classes_seen_", []), **calib,
         }
         return self
 
@@ -508,19 +586,39 @@ class OrientationExperts:
             Orientations in degrees, NaN where unknown (left out).
         """
         tr = self.config.train
-        rows, labels, weights = _orientation_targets(angles, soft_diagonals=True)
-        totals = np.bincount(labels, weights=weights, minlength=4)
-        weights = weights * (totals.sum() / (4 * totals[labels]))
-        x = x_hog
-        if tr.orientation_signed:
-            signed = HogFeatures(self.config.window, self.config.hog, signed=True)
-            x = np.hstack([x_hog, signed.compute(windows)])
-        term = LogisticRegression(C=tr.orientation_C, max_iter=5000)
-        term.fit(x[rows], labels, sample_weight=weights)
-        self.term_coef_ = term.coef_.astype(np.float32)
-        self.term_intercept_ = term.intercept_.astype(np.float32)
+        n_classes = tr.orientation_classes
+        if n_classes == 4:
+            rows, labels, weights = _orientation_targets(angles, soft_diagonals=True)
+        else:
+            rows = np.flatnonzero(~np.isnan(angles))
+            labels = orientation_classes(angles[rows], n_classes)
+            weights = np.ones(len(rows))
+        totals = np.bincount(labels, weights=weights, minlength=n_classes)
+        seen = np.flatnonzero(totals > 0)
+        if len(seen) < 2:
+            raise DataError("the orientation term needs labelled people of at least two "
+                            "orientations")
+        weights = weights * (totals.sum() / (len(seen) * totals[labels]))
         self.orientation_signed_ = bool(tr.orientation_signed)
-        self.orient_rows_ = np.r_[np.arange(4), self.coef_.shape[0] + np.arange(4)]
+        self.term_head_ = bool(tr.orientation_head and tr.orientation_signed)
+        self.term_colour_weight_ = float(tr.orientation_colour_weight)
+        self.term_map_ = tr.orientation_map
+        self._term_features = None
+        x = x_hog
+        if self.orientation_signed_:
+            x = self._orientation_features().compute(windows, x_hog)
+        term = LogisticRegression(C=tr.orientation_C, max_iter=5000)
+        term.fit(self._term_input(x[rows]), labels, sample_weight=weights)
+        # classes without training people (e.g. no diagonals) get probability ~0
+        coef = np.zeros((n_classes, term.coef_.shape[1]), np.float32)
+        intercept = np.full(n_classes, _ABSENT_LOGIT, np.float32)
+        if len(seen) == 2:  # binary: one row, the second class's logit
+            coef[seen[1]], intercept[seen] = term.coef_[0], (0.0, term.intercept_[0])
+        else:
+            coef[seen], intercept[seen] = term.coef_, term.intercept_
+        self.term_coef_, self.term_intercept_ = coef, intercept
+        self.term_classes_seen_ = [int(k) for k in seen]
+        self.orient_rows_ = np.r_[np.arange(4), self.coef_.shape[0] + np.arange(n_classes)]
 
     def _calibrate(self, people: PersonWindows, negative_images: list[np.ndarray],
                    rng: np.random.Generator) -> dict[str, float | int]:
@@ -542,10 +640,13 @@ class OrientationExperts:
                                                      cfg.calibration.diagonals == "soft")
         if cfg.calibration.weights == "term":
             # the term's multinomial posteriors are the weights: identity scaling
-            self.orient_rows_ = self.coef_.shape[0] + np.arange(4)
-            self.orient_coef_ = np.eye(4)
-            self.orient_intercept_ = np.zeros(4)
+            n_classes = self.term_coef_.shape[0]
+            self.orient_rows_ = self.coef_.shape[0] + np.arange(n_classes)
+            self.orient_coef_ = np.eye(n_classes)
+            self.orient_intercept_ = np.zeros(n_classes)
+            self.orient_split_ = split_diagonals(n_classes)
         else:
+            self.orient_split_ = np.eye(4)
             self._fit_weight_calibration(s_pos, rows, labels, weights)
         return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
                 "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
@@ -577,6 +678,7 @@ class OrientationExperts:
                   "calibration/person_intercept": np.asarray([self.person_intercept_]),
                   "calibration/orient_coef": self.orient_coef_,
                   "calibration/orient_intercept": self.orient_intercept_,
+                  "calibration/orient_split": self.orient_split_,
                   "experts/angles_deg": np.asarray(EXPERT_ANGLES_DEG),
                   "experts/names": np.asarray(EXPERT_NAMES, dtype=object)}
         if self.term_coef_ is not None:
@@ -591,7 +693,10 @@ class OrientationExperts:
                  "sigma_deg": cfg.sigma_deg, "seed": cfg.seed,
                  "shared_term": bool(cfg.train.shared_term),
                  "n_svm": int(self.n_svm_),
-                 "orientation_signed": bool(self.orientation_signed_)}
+                 "orientation_signed": bool(self.orientation_signed_),
+                 "orientation_head": bool(self.term_head_),
+                 "orientation_colour_weight": float(self.term_colour_weight_),
+                 "orientation_map": self.term_map_}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
                         provenance=provenance or {},
@@ -631,10 +736,15 @@ class OrientationExperts:
             model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
             model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)
             model.orient_intercept_ = np.asarray(arr["calibration/orient_intercept"], float)
+            if "calibration/orient_split" in arr:  # format 1 files: four classes
+                model.orient_split_ = np.asarray(arr["calibration/orient_split"], float)
             if "orientation/coef" in arr:
                 model.term_coef_ = np.asarray(arr["orientation/coef"], np.float32)
                 model.term_intercept_ = np.asarray(arr["orientation/intercept"], np.float32)
                 model.orientation_signed_ = bool(a.get("orientation_signed", False))
+                model.term_head_ = bool(a.get("orientation_head", False))
+                model.term_colour_weight_ = float(a.get("orientation_colour_weight", 5.0))
+                model.term_map_ = str(a.get("orientation_map", "linear"))
         except (KeyError, ConfigError) as exc:
             raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
                                 f"({exc}): {_FIX}") from None

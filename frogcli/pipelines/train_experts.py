@@ -186,11 +186,8 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
     and orientation errors of ``model`` on held-out people and background images."""
     negs = sample_windows(negative_images, n_negatives, model.window,
                           np.random.default_rng(seed))
-    x_pos = model.features(people.windows)
-    x_neg = model.features(negs)
-    out_pos = model.outputs_from_scores(model.svm_scores(x_pos))
-    out_neg = model.outputs_from_scores(model.svm_scores(x_neg))
-    curve = miss_rate_curve(out_pos.person_probability, out_neg.person_probability)
+    out_pos = model.predict(people.windows)
+    curve = miss_rate_curve(out_pos.person_probability, model.person_probability(negs))
     result: dict[str, Any] = {
         "val_people": len(people), "val_negative_windows": n_negatives,
         "miss_rate_fppw_1e-3": curve.miss_at(1e-3), "miss_rate_fppw_1e-2": curve.miss_at(1e-2),

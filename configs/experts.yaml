@@ -36,10 +36,11 @@ train:
   orientation_term: true      # four jointly trained linear orientation experts (multinomial)
   orientation_signed: true    # ... on HOG + signed HOG (18 bins over 0..360 deg)
   orientation_head: true      # ... + the head's HOG at 2x resolution and its colour (skin, Lab)
-  orientation_colour_weight: 5.0  # scale of the head colour block
+  orientation_colour_weight: 10.0  # scale of the head colour block
   orientation_classes: 8      # 8 sectors of 45 deg (a diagonal's probability split on both experts) | 4
   orientation_map: chi2       # linear on the features | on their additive chi2 map
   orientation_C: 1.0
+  orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000

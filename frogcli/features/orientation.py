@@ -123,7 +123,7 @@ class OrientationFeatures:
     """
 
     def __init__(self, window: WindowConvention, hog: HogParams, head: bool,
-                 colour_weight: float = 5.0) -> None:
+                 colour_weight: float = 10.0) -> None:
         self.signed = HogFeatures(window, hog, signed=True)
         self.head = HeadHog(hog.nbins) if head else None
         self.colour_weight = float(colour_weight)

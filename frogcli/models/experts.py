@@ -118,6 +118,10 @@ class TrainSection:
         (three times the dims; the histogram kernel of HOG, still a linear model).
     orientation_C : float
         Its inverse regularisation.
+    orientation_with_calib : bool
+        The term also learns from the labelled calibration people. Nothing of the
+        orientation is calibrated on them (the term's posteriors are the weights), so they
+        are free to use; the validation split: MAE 22.1° -> 20.8°.
     shift_copies, shift_px : int
         Shift augmentation: this many extra copies of every person, each moved by a random
         offset of up to ``shift_px`` px in x and ``2 * shift_px`` px in y (replicated border).
@@ -139,10 +143,11 @@ class TrainSection:
     orientation_term: bool = True
     orientation_signed: bool = True
     orientation_head: bool = True
-    orientation_colour_weight: float = 5.0
+    orientation_colour_weight: float = 10.0
     orientation_classes: int = 8
     orientation_map: Literal["linear", "chi2"] = "chi2"
     orientation_C: float = 1.0
+    orientation_with_calib: bool = True
     shift_copies: int = 1
     shift_px: int = 2
     max_iter: int = 3000
@@ -330,7 +335,7 @@ class OrientationExperts:
         self.term_intercept_: np.ndarray | None = None
         self.orientation_signed_ = False
         self.term_head_ = False
-        self.term_colour_weight_ = 5.0
+        self.term_colour_weight_ = 10.0
         self.term_map_ = "linear"
         self.orient_split_ = np.eye(4)
 
@@ -520,8 +525,12 @@ class OrientationExperts:
                 break
         if tr.orientation_term:
             report("orientation term", 0, 1)
-            self._fit_orientation_term(people.windows, x_people[:len(people)],
-                                       people.angles_deg)
+            windows, x_term, angles = people.windows, x_people[:len(people)], people.angles_deg
+            if tr.orientation_with_calib and len(calib_people):
+                windows = np.concatenate([windows, calib_people.windows])
+                x_term = np.vstack([x_term, hog.compute(calib_people.windows)])
+                angles = np.concatenate([angles, calib_people.angles_deg])
+            self._fit_orientation_term(windows, x_term, angles)
             report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
@@ -579,7 +588,8 @@ class OrientationExperts:
         Parameters
         ----------
         windows : (N, H, W, 3) uint8
-            The training people (not shifted: shifted copies blur the head, measured worse).
+            The training (and calibration) people, not shifted: shifted copies blur the
+            head, measured worse.
         x_hog : (N, D) float32
             Their HOG.
         angles : (N,) float

@@ -59,7 +59,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
 
     t0 = time.perf_counter()
     frame = model.init_params(box, 0.0, 0)
-    states = [_FitState(v, model.canvas_init(v.yaw, model.config.cascade.n_nonrigid))
+    states = [_FitState(v, v.initial(np.asarray(box, float), v.stage_bias.shape[1]))
               for v in model.views_]
     t1 = time.perf_counter()
     fmap = model.features(gray, frame)
@@ -70,12 +70,14 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
         for state in states:
             t0 = time.perf_counter()
             pts = model.pdm_.project(state.p)
-            regions = gather_regions(fmap, pts, model.geometry)
-            responses = state.view.experts.responses(regions)
+            experts = state.view.experts_at(it)
+            regions = gather_regions(fmap, pts, experts.geometry)
+            responses = experts.responses(regions)
             t1 = time.perf_counter()
             delta = state.view.update(responses, regions, it)
             state.p = compose(state.p, delta, model.config.reference.face_size)
-            state.score = model._score_at(responses, pts, model.pdm_.project(state.p))
+            state.score = model._score_at(responses, pts, model.pdm_.project(state.p),
+                                          experts.geometry)
             t2 = time.perf_counter()
             clock["responses"] += t1 - t0
             clock["regression"] += t2 - t1

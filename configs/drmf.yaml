@@ -30,7 +30,7 @@ dictionary:
   variance: 0.85
   max_samples: 3000
   appearance_components: 16
-# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view; the last appearance_stages stages (all if fewer) also regress from the PCA-projected HOG descriptors at the current points (still linear)
+# regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view; the last appearance_stages stages (all if fewer) also regress from the PCA-projected HOG descriptors at the current points (still linear); the last fine_stages stages (fewer than n_stages) read maps fine_step px apart (same window: a smaller search range) through their own response dictionary (coarse to fine)
 cascade:
   n_stages: 4
   n_nonrigid: 10
@@ -51,7 +51,9 @@ cascade:
   converged_rmse_px: 1.5
   max_samples: 16000
   appearance_stages: 0
-# three view models by yaw: centres (deg; left, frontal, right) and half width of each view's training range (deg)
+  fine_stages: 0
+  fine_step: 1
+# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only the best-scoring view goes on; initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters)
 views:
   yaw_deg:
   - -30.0
@@ -59,7 +61,8 @@ views:
   - 30.0
   half_width_deg: 25.0
   select_after: 1
-# RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2)
+  init: learnt
+# RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2); kernel widths (px) and shape-prior weight (px^2) of RLMS iterations over all modes that polish a DRMF fit ([]: none)
 rlms:
   sigmas_px:
   - 6.0
@@ -68,6 +71,8 @@ rlms:
   - 2.0
   - 2.0
   reg: 5.0
+  polish_sigmas_px: []
+  polish_reg: 2.0
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:
   enabled: true

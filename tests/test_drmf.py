@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import h5py
@@ -107,7 +108,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 2
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 3
     with pytest.raises(Exception, match="exists"):
         model.save(path)
 
@@ -135,10 +136,86 @@ def test_appearance_stages_change_the_fit_and_version_1_files_still_load(
     assert not np.allclose(v1.fit(image, box).points, model.fit(image, box).points)
     # version 2 without its appearance arrays is incomplete
     art.format_version = 2
+    art.arrays = {k: v for k, v in art.arrays.items() if not k.endswith(("/init", "/fine"))
+                  and "/pca_fine/" not in k}
     broken = tmp_path / "v2.h5"
     write_artefact(broken, art)
     with pytest.raises(ArtefactError, match="incomplete"):
         DRMF.load(broken)
+
+
+@pytest.fixture(scope="module")
+def fine(tiny) -> DRMF:
+    """The tiny training with its last stage on fine maps (and the learnt initialisation)."""
+    _, _, root = tiny
+    from frogcli.io.landmarks import load_face_set
+
+    config = load_config(DRMFConfig, "drmf", None, [*TINY, "cascade.fine_stages=1",
+                                                    "cascade.appearance_stages=0"])
+    return train_drmf(load_face_set([root / "train"]), config)
+
+
+def test_learnt_initialisation_starts_closer_than_the_mean_placed_in_the_box(tiny) -> None:
+    model, test, _ = tiny
+    assert model.config.views.init == "learnt"
+    placed = DRMF(dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, init="box")))
+    placed.pdm_ = model.pdm_
+    frontal = model.views_[1]
+    k = frontal.stage_bias.shape[1] - 6
+    box_coef = placed.box_init(frontal.yaw, k)
+    assert not np.allclose(frontal.init_coef, box_coef)
+    learnt, boxed = [], []
+    for rec in test:
+        image = read_image(rec.image_path, gray=True)
+        box = landmark_box(rec.points)
+        learnt.append(_nme(model.fit(image, box, "mean-shape").points, rec.points))
+        frontal_coef, frontal.init_coef = frontal.init_coef, box_coef
+        boxed.append(_nme(model.fit(image, box, "mean-shape").points, rec.points))
+        frontal.init_coef = frontal_coef
+    assert np.mean(learnt) < np.mean(boxed), (np.mean(learnt), np.mean(boxed))
+
+
+def test_fine_stages_read_finer_maps_and_round_trip(tiny, fine, tmp_path: Path) -> None:
+    _, test, _ = tiny
+    view = fine.views_[1]
+    assert view.stage_fine.tolist() == [False, False, True]
+    assert view.experts_at(2).geometry.step == 1 and view.experts_at(0).geometry.step == 2
+    assert view.fine_pca_components.shape[2] == view.pca_components.shape[2]
+    assert not np.allclose(view.fine_pca_mean, view.pca_mean)
+    path = tmp_path / "fine.h5"
+    fine.save(path)
+    back = DRMF.load(path)
+    assert back.views_[1].stage_fine.tolist() == [False, False, True]
+    errors = {"drmf": [], "mean-shape": []}
+    for rec in test:
+        image = read_image(rec.image_path, gray=True)
+        box = landmark_box(rec.points)
+        a, b = fine.fit(image, box), back.fit(image, box)
+        np.testing.assert_allclose(a.points, b.points, atol=1e-4)
+        for fitter in errors:
+            errors[fitter].append(_nme(back.fit(image, box, fitter).points, rec.points))
+    assert np.mean(errors["drmf"]) < 0.8 * np.mean(errors["mean-shape"]), errors
+
+
+def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
+    from frogcli.synth.faces import render_face
+
+    polished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
+        fine.config.rlms, polish_sigmas_px=(2.0,))))
+    polished.pdm_, polished.views_ = fine.pdm_, fine.views_
+    image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
+    box = landmark_box(pts)
+    plain, shine = fine.fit(image, box), polished.fit(image, box)
+    assert shine.n_iter == plain.n_iter + 1
+    assert not np.allclose(plain.points, shine.points)
+
+
+def test_bad_cascade_settings_are_config_errors() -> None:
+    with pytest.raises(ConfigError, match="fine_stages"):
+        load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=4"])
+    with pytest.raises(ConfigError, match="fine_step"):
+        load_config(DRMFConfig, "drmf", None, ["cascade.fine_step=4"])
 
 
 def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:

@@ -56,7 +56,9 @@ from frogcli.models.patch_experts import (
 from frogcli.models.pdm import N_RIGID, PDM, mirror_points
 
 FORMAT = "drmf"
-FORMAT_VERSION = 2  # 2: per-stage appearance inputs (version 1 files read as response-only)
+FORMAT_VERSION = 3  # 2: per-stage appearance inputs (version 1 files read as response-only);
+# 3: learnt initial parameters per view (older files start from the mean placed in the box)
+# and fine stages (maps at a finer step, their own response dictionary)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
 DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
@@ -113,7 +115,9 @@ class CascadeConfig:
 
     The last ``appearance_stages`` stages (all if there are fewer) regress from the projected
     response maps plus the PCA-projected HOG descriptors at the current points (still one
-    linear map per stage).
+    linear map per stage). The last ``fine_stages`` stages read their response maps
+    ``fine_step`` pixels apart (the same window, so a smaller search range) through a response
+    dictionary of their own: coarse to fine.
     """
 
     n_stages: int = 4
@@ -130,24 +134,33 @@ class CascadeConfig:
     converged_rmse_px: float = 1.5
     max_samples: int = 16000
     appearance_stages: int = 0
+    fine_stages: int = 0
+    fine_step: int = 1
 
 
 @dataclass(frozen=True)
 class ViewsConfig:
-    """Views by yaw: centres (degrees), the half width of each view's training range, and
-    after how many iterations only the best-scoring view goes on (0: all views to the end)."""
+    """Views by yaw: centres (degrees), the half width of each view's training range, after
+    how many iterations only the best-scoring view goes on (0: all views to the end), and the
+    initial shape: ``"box"`` places the view's mean in the box, ``"learnt"`` uses the least-
+    squares map from the box (its aspect ratio) to the view's training parameters."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
     select_after: int = 1
+    init: Literal["box", "learnt"] = "learnt"
 
 
 @dataclass(frozen=True)
 class RLMSConfig:
-    """RLMS fitter: kernel widths per iteration (reference pixels), shape-prior weight (px^2)."""
+    """RLMS fitter: kernel widths per iteration (reference pixels), shape-prior weight (px^2);
+    and the kernel widths and shape-prior weight of the RLMS iterations over all modes that
+    polish a DRMF fit (no widths: the 16-parameter cascade alone)."""
 
     sigmas_px: tuple[float, ...] = (6.0, 4.0, 3.0, 2.0, 2.0)
     reg: float = 5.0
+    polish_sigmas_px: tuple[float, ...] = ()
+    polish_reg: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -177,6 +190,11 @@ class DRMFConfig:
     def __post_init__(self) -> None:
         if self.cascade.n_stages < 1 or self.cascade.n_nonrigid < 0:
             raise ConfigError("cascade: n_stages must be >= 1 and n_nonrigid >= 0")
+        if not 0 <= self.cascade.fine_stages < self.cascade.n_stages:
+            raise ConfigError("cascade.fine_stages must be >= 0 and below cascade.n_stages")
+        if self.cascade.fine_step < 1 or self.experts.cell % self.cascade.fine_step:
+            raise ConfigError(f"cascade.fine_step {self.cascade.fine_step}: must divide "
+                              f"experts.cell ({self.experts.cell})")
         if self.cascade.appearance_stages < 0 or self.dictionary.appearance_components < 1:
             raise ConfigError("cascade.appearance_stages must be >= 0 and "
                               "dictionary.appearance_components >= 1")
@@ -184,11 +202,11 @@ class DRMFConfig:
             raise ConfigError("pdm.variance and dictionary.variance must be in (0, 1]")
 
 
-def geometry_of(config: DRMFConfig) -> PatchGeometry:
-    """The patch geometry of a configuration."""
+def geometry_of(config: DRMFConfig, fine: bool = False) -> PatchGeometry:
+    """The patch geometry of a configuration (``fine``: of its fine stages)."""
     e = config.experts
     return PatchGeometry(cell=e.cell, n_bins=e.n_bins, patch_cells=e.patch_cells,
-                         window=e.window, step=e.step)
+                         window=e.window, step=config.cascade.fine_step if fine else e.step)
 
 
 def _config_from_dict(cls: type, data: dict[str, Any]) -> Any:
@@ -259,6 +277,15 @@ class ViewModel:
         mean variance (``Ka = 0`` without appearance stages).
     stage_appearance : (S,) bool
         Stages that also regress from the appearance inputs.
+    init_coef : (2, 6 + n_nonrigid) float64
+        Initial parameters in the canvas of a box ``(x, y, w, h)``:
+        ``[1, log(w / h)] @ init_coef``.
+    fine_experts : PatchExperts or None
+        The same classifiers with the fine stages' geometry (None without fine stages).
+    fine_pca_mean, fine_pca_components, fine_n_components
+        The fine stages' response dictionary (as ``pca_*``; empty without fine stages).
+    stage_fine : (S,) bool
+        Stages that read fine maps.
     """
 
     name: str
@@ -273,6 +300,28 @@ class ViewModel:
     app_components: np.ndarray = field(
         default_factory=lambda: np.zeros((0, 0, 0), np.float32))
     stage_appearance: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    init_coef: np.ndarray = field(default_factory=lambda: np.zeros((2, N_RIGID)))
+    fine_experts: PatchExperts | None = None
+    fine_pca_mean: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32))
+    fine_pca_components: np.ndarray = field(
+        default_factory=lambda: np.zeros((0, 0, 0), np.float32))
+    fine_n_components: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    stage_fine: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+
+    def is_fine(self, stage: int) -> bool:
+        """Whether ``stage`` reads fine maps."""
+        return bool(len(self.stage_fine) and self.stage_fine[stage])
+
+    def experts_at(self, stage: int) -> PatchExperts:
+        """The patch experts (with the geometry) of ``stage``'s maps."""
+        return self.fine_experts if self.is_fine(stage) else self.experts
+
+    def initial(self, box: np.ndarray, n_params: int) -> np.ndarray:
+        """Initial canvas parameters for a box (x, y, w, h), zero-padded to ``n_params``."""
+        out = np.zeros(n_params)
+        p0 = np.array([1.0, np.log(box[2] / box[3])]) @ self.init_coef
+        out[:min(n_params, len(p0))] = p0[:n_params]
+        return out
 
     def appearance(self, descriptors: np.ndarray) -> np.ndarray:
         """Concatenated appearance projections, (L, dim) -> (L*Ka,) or batched."""
@@ -294,20 +343,23 @@ class ViewModel:
         -------
         (6 + n_nonrigid,) float64
         """
-        x = self.project(responses)
+        x = self.project(responses, self.is_fine(stage))
         W = self.stage_weights[stage]
         delta = x @ W[:len(x)] + self.stage_bias[stage]
         if len(self.stage_appearance) and self.stage_appearance[stage]:
-            g = self.experts.geometry
+            g = self.experts_at(stage).geometry
             centre = np.full((len(regions), 1), (g.window * g.window) // 2)
-            delta += self.appearance(descriptors_at(regions, centre, g)[:, 0]) @ W[len(x):]
+            app = self.appearance(descriptors_at(regions, centre, g)[:, 0])
+            delta += app @ W[len(x):len(x) + len(app)]
         return delta
 
-    def project(self, responses: np.ndarray) -> np.ndarray:
-        """Concatenated PCA projections of response maps, (L, W, W) -> (L*K,) or batched."""
+    def project(self, responses: np.ndarray, fine: bool = False) -> np.ndarray:
+        """Concatenated PCA projections of response maps, (L, W, W) -> (L*K,) or batched
+        (``fine``: through the fine stages' dictionary)."""
+        mean, comps = ((self.fine_pca_mean, self.fine_pca_components) if fine
+                       else (self.pca_mean, self.pca_components))
         flat = responses.reshape(*responses.shape[:-3], responses.shape[-3], -1)
-        centred = flat - self.pca_mean
-        proj = np.einsum("...lw,lkw->...lk", centred, self.pca_components)
+        proj = np.einsum("...lw,lkw->...lk", flat - mean, comps)
         return proj.reshape(*proj.shape[:-2], -1)
 
 
@@ -447,11 +499,16 @@ class DRMF:
         return out
 
     def canvas_init(self, yaw: float, n_modes: int) -> np.ndarray:
-        """Initial parameters of a view in the canvas of a box's frontal frame (the same
-        for every face: the canvas is defined by the box)."""
+        """The mean at ``yaw`` placed in a box, in the canvas of the box's frontal frame (the
+        same for every square box: the canvas is defined by the box)."""
         face = self.config.reference.face_size
         frame = self.init_params((0.0, 0.0, face, face), 0.0, 0)
         return self.to_canvas(self.init_params((0.0, 0.0, face, face), yaw, n_modes), frame)
+
+    def box_init(self, yaw: float, n_modes: int) -> np.ndarray:
+        """``init_coef`` (2, 6 + n_modes) of ``views.init = "box"``: :meth:`canvas_init`,
+        whatever the box's aspect ratio."""
+        return np.vstack([self.canvas_init(yaw, n_modes), np.zeros(N_RIGID + n_modes)])
 
     # ---- initialisation
     def init_params(self, box: Sequence[float], yaw: float, n_modes: int) -> np.ndarray:
@@ -480,7 +537,9 @@ class DRMF:
         box : (x, y, w, h) float
             Tight bounding box of the 68 landmarks, pixels.
         fitter : {"drmf", "rlms", "mean-shape"}
-            ``"mean-shape"`` places the frontal PDM mean in the box (no iterations).
+            ``"mean-shape"``: the frontal view's initial shape in the box, no iterations
+            (``views.init``: its mean training shape by the learnt box map, or the PDM mean
+            placed in the box).
 
         Returns
         -------
@@ -498,20 +557,20 @@ class DRMF:
         fmap = self.features(_gray(image), frame)
         if fitter == "mean-shape":
             view = self.views_[len(self.views_) // 2]
-            p = self.canvas_init(0.0, 0)
+            p = view.initial(box, view.stage_bias.shape[1])
             regions = gather_regions(fmap, self.pdm_.project(p), self.geometry)
             score = float(view.experts.centre_response(regions).sum())
             return self._result(p, frame, score, view.name, 0)
+        rlms = self.config.rlms
         if fitter == "drmf":
-            states = [_FitState(v, self.canvas_init(v.yaw, self.config.cascade.n_nonrigid))
-                      for v in self.views_]
+            states = [_FitState(v, v.initial(box, v.stage_bias.shape[1])) for v in self.views_]
             n_iter = len(self.views_[0].stage_weights)
             step = self._drmf_step
         else:
-            states = [_FitState(v, self.canvas_init(v.yaw, self.pdm_.n_modes))
+            states = [_FitState(v, v.initial(box, N_RIGID + self.pdm_.n_modes))
                       for v in self.views_]
-            n_iter = len(self.config.rlms.sigmas_px)
-            step = self._rlms_step
+            n_iter = len(rlms.sigmas_px)
+            step = self._rlms_iteration
         select = self.config.views.select_after
         for it in range(n_iter):
             for state in states:
@@ -519,6 +578,12 @@ class DRMF:
             if it + 1 == select and len(states) > 1:
                 states = [max(states, key=lambda s: s.score)]
         best = max(states, key=lambda s: s.score)
+        if fitter == "drmf" and rlms.polish_sigmas_px:
+            best.p = np.concatenate([best.p, np.zeros(N_RIGID + self.pdm_.n_modes - len(best.p))])
+            experts = best.view.fine_experts or best.view.experts
+            for sigma in rlms.polish_sigmas_px:
+                self._rlms_step(fmap, best, sigma, rlms.polish_reg, experts)
+            n_iter += len(rlms.polish_sigmas_px)
         return self._result(best.p, frame, best.score, best.view.name, n_iter)
 
     def _result(self, p_canvas: np.ndarray, frame: np.ndarray, score: float, view: str,
@@ -527,36 +592,43 @@ class DRMF:
         return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
-    def _maps(self, fmap: np.ndarray, state: _FitState
+    def _maps(self, fmap: np.ndarray, state: _FitState, experts: PatchExperts
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pts = self.pdm_.project(state.p)
-        regions = gather_regions(fmap, pts, self.geometry)
-        return state.view.experts.responses(regions), pts, regions
+        regions = gather_regions(fmap, pts, experts.geometry)
+        return experts.responses(regions), pts, regions
 
     def _drmf_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
-        responses, pts, regions = self._maps(fmap, state)
+        experts = state.view.experts_at(it)
+        responses, pts, regions = self._maps(fmap, state, experts)
         delta = state.view.update(responses, regions, it)
         state.p = compose(state.p, delta, self.config.reference.face_size)
-        state.score = self._score_at(responses, pts, self.pdm_.project(state.p))
+        state.score = self._score_at(responses, pts, self.pdm_.project(state.p),
+                                     experts.geometry)
 
-    def _rlms_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
-        cfg = self.config
-        sigma = cfg.rlms.sigmas_px[it]
-        responses, pts, _ = self._maps(fmap, state)
-        grid = np.rint(pts)[:, None, :] + self.geometry.offsets()[None]       # (L, W*W, 2)
+    def _rlms_iteration(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
+        rlms = self.config.rlms
+        self._rlms_step(fmap, state, rlms.sigmas_px[it], rlms.reg, state.view.experts)
+
+    def _rlms_step(self, fmap: np.ndarray, state: _FitState, sigma: float, reg: float,
+                   experts: PatchExperts) -> None:
+        responses, pts, _ = self._maps(fmap, state, experts)
+        grid = np.rint(pts)[:, None, :] + experts.geometry.offsets()[None]    # (L, W*W, 2)
         d2 = np.square(grid - pts[:, None, :]).sum(axis=2)
         w = responses.reshape(len(pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
         target = (w[:, :, None] * grid).sum(axis=1) / np.maximum(w.sum(axis=1), 1e-12)[:, None]
-        prior = np.concatenate([np.zeros(N_RIGID), cfg.rlms.reg / self.pdm_.eigenvalues])
+        prior = np.concatenate([np.zeros(N_RIGID), reg / self.pdm_.eigenvalues])
         J = self.pdm_.jacobian(state.p)
         H = J.T @ J + np.diag(prior) + 1e-6 * np.eye(len(state.p))
         state.p = state.p + np.linalg.solve(H, J.T @ (target - pts).ravel() - prior * state.p)
-        state.score = self._score_at(responses, pts, self.pdm_.project(state.p))
+        state.score = self._score_at(responses, pts, self.pdm_.project(state.p),
+                                     experts.geometry)
 
-    def _score_at(self, responses: np.ndarray, map_pts: np.ndarray, pts: np.ndarray) -> float:
-        """Sum of the responses at ``pts``, read bilinearly from the maps computed around
-        ``map_pts`` (no extra feature pass); points off the maps read their border."""
-        g = self.geometry
+    def _score_at(self, responses: np.ndarray, map_pts: np.ndarray, pts: np.ndarray,
+                  g: PatchGeometry) -> float:
+        """Sum of the responses at ``pts``, read bilinearly from the maps (of geometry ``g``)
+        computed around ``map_pts`` (no extra feature pass); points off the maps read their
+        border."""
         pos = np.clip((pts - np.rint(map_pts)) / g.step + g.window // 2, 0, g.window - 1)
         x0 = np.minimum(np.floor(pos).astype(int), g.window - 2)
         f = pos - x0
@@ -588,6 +660,12 @@ class DRMF:
             arrays[pre + "cascade/appearance"] = view.stage_appearance.astype(np.uint8)
             arrays[pre + "appearance/mean"] = view.app_mean
             arrays[pre + "appearance/components"] = view.app_components
+            arrays[pre + "init"] = view.init_coef
+            arrays[pre + "cascade/fine"] = view.stage_fine.astype(np.uint8)
+            arrays[pre + "pca_fine/mean"] = view.fine_pca_mean
+            arrays[pre + "pca_fine/components"] = view.fine_pca_components
+            arrays[pre + "pca_fine/n_components"] = view.fine_n_components
+            units[pre + "init"] = "canvas parameters per [1, log(box w / h)]"
         if self.detector is not None:
             for key, value in self.detector.to_arrays().items():
                 arrays[f"detector/{key}"] = value
@@ -635,7 +713,7 @@ class DRMF:
                         raise ValueError(f"{pre}cascade/appearance has the wrong length")
                 else:  # version 1: response maps only
                     appearance = dict(stage_appearance=np.zeros(n_stages, bool))
-                model.views_.append(ViewModel(
+                view = ViewModel(
                     name=name, yaw=float(a[pre + "yaw"]),
                     experts=PatchExperts.from_arrays(a, pre + "experts/", geometry),
                     pca_mean=np.asarray(a[pre + "pca/mean"], np.float32),
@@ -643,7 +721,24 @@ class DRMF:
                     n_components=np.asarray(a[pre + "pca/n_components"]),
                     stage_weights=np.asarray(a[pre + "cascade/weights"], np.float64),
                     stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64),
-                    **appearance))
+                    **appearance)
+                if art.format_version >= 3:
+                    view.init_coef = np.asarray(a[pre + "init"], np.float64)
+                    if view.init_coef.shape != (2, view.stage_bias.shape[1]):
+                        raise ValueError(f"{pre}init has the wrong shape")
+                    view.stage_fine = np.asarray(a[pre + "cascade/fine"]).astype(bool)
+                    if len(view.stage_fine) != n_stages:
+                        raise ValueError(f"{pre}cascade/fine has the wrong length")
+                    view.fine_pca_mean = np.asarray(a[pre + "pca_fine/mean"], np.float32)
+                    view.fine_pca_components = np.asarray(a[pre + "pca_fine/components"],
+                                                          np.float32)
+                    view.fine_n_components = np.asarray(a[pre + "pca_fine/n_components"])
+                    if view.stage_fine.any():
+                        view.fine_experts = view.experts.with_geometry(
+                            geometry_of(config, fine=True))
+                else:  # before version 3: the view's mean placed in the box
+                    view.init_coef = model.box_init(view.yaw, view.stage_bias.shape[1] - N_RIGID)
+                model.views_.append(view)
             if not model.views_:
                 raise KeyError("views")
             det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
@@ -838,7 +933,7 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
 
     boxes = [landmark_box(s.points) for s in members]
 
-    frontal_canvas = model.canvas_init(yaw, k)
+    init_coef = _fit_init(model, members, boxes, yaw, k)
 
     def perturb(j: int) -> tuple[np.ndarray, np.ndarray]:
         """A perturbed frame (the canvas a detector's box would give) and the view's
@@ -848,7 +943,7 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
         delta[3] = np.radians(rng.uniform(-c.rotation_deg, c.rotation_deg))
         delta[4:6] = rng.uniform(-c.translation_px, c.translation_px, 2)
         frame = compose(model.init_params(boxes[j], 0.0, 0), delta, cfg.reference.face_size)
-        p0 = frontal_canvas.copy()
+        p0 = np.array([1.0, np.log(boxes[j][2] / boxes[j][3])]) @ init_coef
         p0[N_RIGID:] += rng.normal(0.0, c.nonrigid_sd, k) * np.sqrt(model.pdm_.eigenvalues[:k])
         return frame, p0
 
@@ -859,22 +954,31 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     pca = None
     face = cfg.reference.face_size
     app_flags = np.arange(c.n_stages) >= c.n_stages - c.appearance_stages
+    fine_flags = np.arange(c.n_stages) >= c.n_stages - c.fine_stages
+    fine_experts = experts.with_geometry(geometry_of(cfg, fine=True)) if c.fine_stages else None
+    fine_pca = None
     for stage in range(c.n_stages):
-        resp = np.empty((len(params), n_lm, g.window, g.window), np.float32)
+        fine = bool(fine_flags[stage])
+        stage_experts = fine_experts if fine else experts
+        sg = stage_experts.geometry
+        resp = np.empty((len(params), n_lm, sg.window, sg.window), np.float32)
         app = np.empty((len(params), n_lm * n_app if app_flags[stage] else 0), np.float32)
         app_view = ViewModel(name, yaw, experts, *(pca or (0, 0, 0)), np.zeros((0, 1, 1)),
                              np.zeros((0, 1)), app_mean, app_comp)
         for i, (j, p) in enumerate(zip(owners, params, strict=True)):
             s = members[j]
             fmap = model.features(images[s.image], frames[i], s.flip_width)
-            regions = gather_regions(fmap, model.pdm_.project(p), g)
-            resp[i] = experts.responses(regions)
+            regions = gather_regions(fmap, model.pdm_.project(p), sg)
+            resp[i] = stage_experts.responses(regions)
             if app_flags[stage]:
-                app[i] = app_view.appearance(descriptors_at(regions, centre, g)[:, 0])
+                app[i] = app_view.appearance(descriptors_at(regions, centre, sg)[:, 0])
             report(f"{name}: stage {stage + 1} responses", i + 1, len(params))
         if pca is None:
             pca = _fit_dictionary(resp, cfg.dictionary, rng)
-        view = ViewModel(name, yaw, experts, *pca, np.zeros((0, 1, 1)), np.zeros((0, 1)))
+        if fine and fine_pca is None:
+            fine_pca = _fit_dictionary(resp, cfg.dictionary, rng)
+        view = ViewModel(name, yaw, experts, *(fine_pca if fine else pca), np.zeros((0, 1, 1)),
+                         np.zeros((0, 1)))
         X = view.project(resp).astype(np.float64)
         if app_flags[stage]:
             if not app_scaled:  # give the appearance inputs the responses' mean variance
@@ -903,9 +1007,32 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     weights = np.stack([np.vstack([w, np.zeros((width - len(w), w.shape[1]))])
                         for w in stages_w])
     view = ViewModel(name, yaw, experts, pca[0], pca[1], pca[2], weights, np.stack(stages_b),
-                     app_mean, app_comp, app_flags)
+                     app_mean, app_comp, app_flags, init_coef)
+    if fine_pca is not None:
+        view.fine_experts = fine_experts
+        view.fine_pca_mean, view.fine_pca_components, view.fine_n_components = fine_pca
+    view.stage_fine = fine_flags
     return view, {"n_samples": len(members), "n_expert_samples": n_exp,
                   "n_components_mean": float(pca[2].mean()), "stages": stage_metrics}
+
+
+def _fit_init(model: DRMF, members: list[_Sample], boxes: list[np.ndarray], yaw: float,
+              k: int) -> np.ndarray:
+    """``init_coef`` of a view: least squares from ``[1, log(w / h)]`` of each member's
+    landmark box to its regression target in the box's canvas (``views.init = "learnt"``),
+    or the view's mean placed in the box (``"box"``).
+
+    Returns
+    -------
+    (2, 6 + k) float64
+    """
+    if model.config.views.init == "box":
+        return model.box_init(yaw, k)
+    A = np.array([[1.0, np.log(b[2] / b[3])] for b in boxes])
+    T = np.stack([model.to_canvas(s.p_reg, model.init_params(b, 0.0, 0))
+                  for s, b in zip(members, boxes, strict=True)])
+    coef, *_ = np.linalg.lstsq(A, T, rcond=None)
+    return coef
 
 
 def _rmse(model: DRMF, params: list[np.ndarray], frames: list[np.ndarray], owners: np.ndarray,

@@ -220,6 +220,19 @@ class PatchExperts:
         return _sigmoid(np.einsum("lc,lc->l", desc, self.weights_.reshape(len(desc), -1))
                         + self.bias_)
 
+    def with_geometry(self, geometry: PatchGeometry) -> PatchExperts:
+        """The same classifiers reading maps of another geometry (same cell, bins and patch;
+        e.g. a finer step), sharing the weight arrays."""
+        g = self.geometry
+        if (geometry.cell, geometry.n_bins, geometry.patch_cells) != (g.cell, g.n_bins,
+                                                                      g.patch_cells):
+            raise ConfigError("experts: another geometry must keep cell, n_bins and "
+                              "patch_cells")
+        self._check()
+        other = PatchExperts(geometry, self.C)
+        other.weights_, other.bias_ = self.weights_, self.bias_
+        return other
+
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
         """Named arrays for an artefact."""
         self._check()

@@ -6,10 +6,10 @@ Faces come from ``--faces`` (folders with ``.pts`` or list files), else from gen
 faces. The box is the tight landmark box (``--init gt-box``). Reported per face, on one core
 (``OMP_NUM_THREADS=1`` is set before numpy loads):
 
-- the stages of one DRMF fit (three views, then the best one after ``views.select_after``
+- the stages of one DRMF fit (three views, then one after ``views.select_after``
   iterations): warp + dense HOG once per face ("features"), patch-expert response maps
-  ("responses"), PCA projection + regression + update + score ("regression"), and the rest
-  (initialisation);
+  ("responses"), PCA projection + regression + update + score ("regression"), the RLMS
+  polish over all modes ("polish", ``rlms.polish_sigmas_px``), and the rest (initialisation);
 - the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
   interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
 - peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
@@ -82,7 +82,10 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
             clock["responses"] += t1 - t0
             clock["regression"] += t2 - t1
         if it + 1 == select and len(states) > 1:
-            states = [max(states, key=lambda s: s.score)]
+            states = [model.select_view(states)]
+    t0 = time.perf_counter()
+    model.polish(fmap, max(states, key=lambda s: s.score))
+    clock["polish"] += time.perf_counter() - t0
 
 
 def _python_share(model: DRMF, faces: list) -> float:
@@ -117,7 +120,7 @@ def main() -> None:
         model.fit(gray, box)
     n = len(faces)
 
-    clock = dict.fromkeys(("features", "responses", "regression", "other"), 0.0)
+    clock = dict.fromkeys(("features", "responses", "regression", "polish", "other"), 0.0)
     t0 = time.perf_counter()
     for gray, box in faces:
         _staged_fit(model, gray, box, clock)

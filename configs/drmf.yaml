@@ -21,8 +21,8 @@ experts:
   patch_cells: 5
   window: 11
   step: 2
-  C: 0.05
-  n_negatives: 6
+  C: 0.5
+  n_negatives: 12
   negative_min_px: 4.0
   max_samples: 2000
 # response-map PCA per landmark: share of variance kept, maps it is learnt from; components per landmark of the HOG-descriptor PCA used by the appearance stages
@@ -53,7 +53,7 @@ cascade:
   appearance_stages: 0
   fine_stages: 0
   fine_step: 1
-# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only the best-scoring view goes on; initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters)
+# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only one view goes on (0: all to the end, best score wins) and which (score: the best-scoring one; yaw: the one whose centre is nearest the yaw the best-scoring one estimates); initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters)
 views:
   yaw_deg:
   - -30.0
@@ -61,6 +61,7 @@ views:
   - 30.0
   half_width_deg: 25.0
   select_after: 1
+  select: yaw
   init: learnt
 # RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2); kernel widths (px) and shape-prior weight (px^2) of RLMS iterations over all modes that polish a DRMF fit ([]: none)
 rlms:
@@ -71,7 +72,9 @@ rlms:
   - 2.0
   - 2.0
   reg: 5.0
-  polish_sigmas_px: []
+  polish_sigmas_px:
+  - 2.0
+  - 2.0
   polish_reg: 2.0
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:

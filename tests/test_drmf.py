@@ -151,7 +151,8 @@ def fine(tiny) -> DRMF:
     from frogcli.io.landmarks import load_face_set
 
     config = load_config(DRMFConfig, "drmf", None, [*TINY, "cascade.fine_stages=1",
-                                                    "cascade.appearance_stages=0"])
+                                                    "cascade.appearance_stages=0",
+                                                    "max_faces=24"])
     return train_drmf(load_face_set([root / "train"]), config)
 
 
@@ -201,14 +202,31 @@ def test_fine_stages_read_finer_maps_and_round_trip(tiny, fine, tmp_path: Path) 
 def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
     from frogcli.synth.faces import render_face
 
-    polished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
-        fine.config.rlms, polish_sigmas_px=(2.0,))))
-    polished.pdm_, polished.views_ = fine.pdm_, fine.views_
+    assert fine.config.rlms.polish_sigmas_px == (2.0, 2.0)   # the default
+    unpolished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
+        fine.config.rlms, polish_sigmas_px=())))
+    unpolished.pdm_, unpolished.views_ = fine.pdm_, fine.views_
     image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
     box = landmark_box(pts)
-    plain, shine = fine.fit(image, box), polished.fit(image, box)
-    assert shine.n_iter == plain.n_iter + 1
+    plain, shine = unpolished.fit(image, box), fine.fit(image, box)
+    assert shine.n_iter == plain.n_iter + 2
     assert not np.allclose(plain.points, shine.points)
+
+
+def test_yaw_selection_continues_the_view_nearest_the_best_scoring_estimate(tiny) -> None:
+    from frogcli.models.drmf import _FitState
+
+    model, _, _ = tiny
+    states = [_FitState(v, v.initial(np.array([0.0, 0.0, 90.0, 100.0]), 16))
+              for v in model.views_]
+    states[1].score, states[0].score, states[2].score = 30.0, 20.0, 10.0
+    states[1].p[2] = np.radians(28.0)   # the frontal fit wins but finds the face turned right
+    assert model.select_view(states) is states[2]
+    by_score = DRMF(dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, select="score")))
+    assert by_score.select_view(states) is states[1]
+    states[1].p[2] = np.radians(5.0)
+    assert model.select_view(states) is states[1]
 
 
 def test_bad_cascade_settings_are_config_errors() -> None:

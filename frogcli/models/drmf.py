@@ -13,8 +13,10 @@ from it around the current points; DRMF regresses the parameter update from them
 (Saragih et al. 2011) moves each point by a kernel mean-shift over its map and solves a
 regularised Gauss-Newton step of the PDM. The DRMF update ``[ds/s, drx, dry, drz, dtx, dty,
 dq]`` is composed exactly (``s``, ``rz``, ``t`` are a 2-D similarity on top of the rest, see
-:mod:`frogcli.models.pdm`). All views run the first ``views.select_after`` iterations; only
-the best-scoring one goes on.
+:mod:`frogcli.models.pdm`). All views run the first ``views.select_after`` iterations; then
+one goes on: the best-scoring one, or the one whose yaw centre is nearest the yaw the
+best-scoring fit estimates (``views.select``). The 16-parameter result can be polished by a
+few RLMS iterations over all modes (``rlms.polish_sigmas_px``).
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
 scale at the reference size, applied to the canvas frame as a detector's box error would be,
@@ -93,8 +95,8 @@ class ExpertsConfig:
     patch_cells: int = 5
     window: int = 11
     step: int = 2
-    C: float = 0.05
-    n_negatives: int = 6
+    C: float = 0.5
+    n_negatives: int = 12
     negative_min_px: float = 4.0
     max_samples: int = 2000
 
@@ -141,13 +143,16 @@ class CascadeConfig:
 @dataclass(frozen=True)
 class ViewsConfig:
     """Views by yaw: centres (degrees), the half width of each view's training range, after
-    how many iterations only the best-scoring view goes on (0: all views to the end), and the
-    initial shape: ``"box"`` places the view's mean in the box, ``"learnt"`` uses the least-
-    squares map from the box (its aspect ratio) to the view's training parameters."""
+    how many iterations only one view goes on (0: all views to the end, the best score wins)
+    and which (``"score"``: the best-scoring one; ``"yaw"``: the one whose centre is nearest
+    the yaw the best-scoring one estimates); the initial shape (``"box"``: the view's mean
+    placed in the box; ``"learnt"``: the least-squares map from the box's aspect ratio to the
+    view's training parameters)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
     select_after: int = 1
+    select: Literal["score", "yaw"] = "yaw"
     init: Literal["box", "learnt"] = "learnt"
 
 
@@ -159,7 +164,7 @@ class RLMSConfig:
 
     sigmas_px: tuple[float, ...] = (6.0, 4.0, 3.0, 2.0, 2.0)
     reg: float = 5.0
-    polish_sigmas_px: tuple[float, ...] = ()
+    polish_sigmas_px: tuple[float, ...] = (2.0, 2.0)
     polish_reg: float = 2.0
 
 
@@ -544,8 +549,9 @@ class DRMF:
         Returns
         -------
         FitResult
-            The view with the best score (``views.select_after``: views that are not the
-            best after that many iterations stop there); ``"mean-shape"``: the frontal view.
+            The view chosen after ``views.select_after`` iterations (see
+            :meth:`select_view`; with 0, the best score of all views at the end);
+            ``"mean-shape"``: the frontal view.
         """
         self._check()
         if fitter not in FITTERS:
@@ -561,7 +567,6 @@ class DRMF:
             regions = gather_regions(fmap, self.pdm_.project(p), self.geometry)
             score = float(view.experts.centre_response(regions).sum())
             return self._result(p, frame, score, view.name, 0)
-        rlms = self.config.rlms
         if fitter == "drmf":
             states = [_FitState(v, v.initial(box, v.stage_bias.shape[1])) for v in self.views_]
             n_iter = len(self.views_[0].stage_weights)
@@ -569,22 +574,39 @@ class DRMF:
         else:
             states = [_FitState(v, v.initial(box, N_RIGID + self.pdm_.n_modes))
                       for v in self.views_]
-            n_iter = len(rlms.sigmas_px)
+            n_iter = len(self.config.rlms.sigmas_px)
             step = self._rlms_iteration
         select = self.config.views.select_after
         for it in range(n_iter):
             for state in states:
                 step(fmap, state, it)
             if it + 1 == select and len(states) > 1:
-                states = [max(states, key=lambda s: s.score)]
+                states = [self.select_view(states)]
         best = max(states, key=lambda s: s.score)
-        if fitter == "drmf" and rlms.polish_sigmas_px:
-            best.p = np.concatenate([best.p, np.zeros(N_RIGID + self.pdm_.n_modes - len(best.p))])
-            experts = best.view.fine_experts or best.view.experts
-            for sigma in rlms.polish_sigmas_px:
-                self._rlms_step(fmap, best, sigma, rlms.polish_reg, experts)
-            n_iter += len(rlms.polish_sigmas_px)
+        if fitter == "drmf":
+            n_iter += self.polish(fmap, best)
         return self._result(best.p, frame, best.score, best.view.name, n_iter)
+
+    def polish(self, fmap: np.ndarray, state: _FitState) -> int:
+        """Polish a DRMF fit in place by ``rlms.polish_sigmas_px`` RLMS iterations over all
+        modes (on the fine stages' maps if the view has them); returns their number."""
+        rlms = self.config.rlms
+        if rlms.polish_sigmas_px:
+            state.p = np.concatenate([state.p, np.zeros(N_RIGID + self.pdm_.n_modes
+                                                        - len(state.p))])
+            experts = state.view.fine_experts or state.view.experts
+            for sigma in rlms.polish_sigmas_px:
+                self._rlms_step(fmap, state, sigma, rlms.polish_reg, experts)
+        return len(rlms.polish_sigmas_px)
+
+    def select_view(self, states: list[_FitState]) -> _FitState:
+        """The view fit that goes on after ``views.select_after`` iterations: the best-scoring
+        one, or (``views.select = "yaw"``) the one whose view centre is nearest the yaw the
+        best-scoring fit estimates."""
+        best = max(states, key=lambda s: s.score)
+        if self.config.views.select == "score":
+            return best
+        return min(states, key=lambda s: abs(s.view.yaw - best.p[2]))
 
     def _result(self, p_canvas: np.ndarray, frame: np.ndarray, score: float, view: str,
                 n_iter: int) -> FitResult:
@@ -694,6 +716,10 @@ class DRMF:
             if art.format_version < 2:  # trained before appearance stages existed
                 config = dataclasses.replace(config, cascade=dataclasses.replace(
                     config.cascade, appearance_stages=0))
+            if art.format_version < 3:  # fitted as before learnt inits, yaw selection, polish
+                config = dataclasses.replace(
+                    config, views=dataclasses.replace(config.views, init="box", select="score"),
+                    rlms=dataclasses.replace(config.rlms, polish_sigmas_px=()))
             model = cls(config)
             a = art.arrays
             model.pdm_ = PDM.from_arrays(a, "pdm/")

@@ -60,8 +60,8 @@ views:
   - 0.0
   - 30.0
   half_width_deg: 25.0
-  select_after: 1
-  select: yaw
+  select_after: 2
+  select: score
   init: learnt
 # RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2); kernel widths (px) and shape-prior weight (px^2) of RLMS iterations over all modes that polish a DRMF fit ([]: none)
 rlms:

@@ -221,12 +221,12 @@ def test_yaw_selection_continues_the_view_nearest_the_best_scoring_estimate(tiny
               for v in model.views_]
     states[1].score, states[0].score, states[2].score = 30.0, 20.0, 10.0
     states[1].p[2] = np.radians(28.0)   # the frontal fit wins but finds the face turned right
-    assert model.select_view(states) is states[2]
-    by_score = DRMF(dataclasses.replace(model.config, views=dataclasses.replace(
-        model.config.views, select="score")))
-    assert by_score.select_view(states) is states[1]
+    assert model.config.views.select == "score" and model.select_view(states) is states[1]
+    by_yaw = DRMF(dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, select="yaw")))
+    assert by_yaw.select_view(states) is states[2]
     states[1].p[2] = np.radians(5.0)
-    assert model.select_view(states) is states[1]
+    assert by_yaw.select_view(states) is states[1]
 
 
 def test_bad_cascade_settings_are_config_errors() -> None:

@@ -151,8 +151,8 @@ class ViewsConfig:
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
-    select_after: int = 1
-    select: Literal["score", "yaw"] = "yaw"
+    select_after: int = 2
+    select: Literal["score", "yaw"] = "score"
     init: Literal["box", "learnt"] = "learnt"
 
 

@@ -6,10 +6,10 @@ Faces come from ``--faces`` (folders with ``.pts`` or list files), else from gen
 faces. The box is the tight landmark box (``--init gt-box``). Reported per face, on one core
 (``OMP_NUM_THREADS=1`` is set before numpy loads):
 
-- the stages of one DRMF fit (three views, then the best one after ``views.select_after``
+- the stages of one DRMF fit (three views, then one after ``views.select_after``
   iterations): warp + dense HOG once per face ("features"), patch-expert response maps
-  ("responses"), PCA projection + regression + update + score ("regression"), and the rest
-  (initialisation);
+  ("responses"), PCA projection + regression + update + score ("regression"), the RLMS
+  polish over all modes ("polish", ``rlms.polish_sigmas_px``), and the rest (initialisation);
 - the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
   interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
 - peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
@@ -59,7 +59,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
 
     t0 = time.perf_counter()
     frame = model.init_params(box, 0.0, 0)
-    states = [_FitState(v, model.canvas_init(v.yaw, model.config.cascade.n_nonrigid))
+    states = [_FitState(v, v.initial(np.asarray(box, float), v.stage_bias.shape[1]))
               for v in model.views_]
     t1 = time.perf_counter()
     fmap = model.features(gray, frame)
@@ -70,17 +70,22 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
         for state in states:
             t0 = time.perf_counter()
             pts = model.pdm_.project(state.p)
-            regions = gather_regions(fmap, pts, model.geometry)
-            responses = state.view.experts.responses(regions)
+            experts = state.view.experts_at(it)
+            regions = gather_regions(fmap, pts, experts.geometry)
+            responses = experts.responses(regions)
             t1 = time.perf_counter()
             delta = state.view.update(responses, regions, it)
             state.p = compose(state.p, delta, model.config.reference.face_size)
-            state.score = model._score_at(responses, pts, model.pdm_.project(state.p))
+            state.score = model._score_at(responses, pts, model.pdm_.project(state.p),
+                                          experts.geometry)
             t2 = time.perf_counter()
             clock["responses"] += t1 - t0
             clock["regression"] += t2 - t1
         if it + 1 == select and len(states) > 1:
-            states = [max(states, key=lambda s: s.score)]
+            states = [model.select_view(states)]
+    t0 = time.perf_counter()
+    model.polish(fmap, max(states, key=lambda s: s.score))
+    clock["polish"] += time.perf_counter() - t0
 
 
 def _python_share(model: DRMF, faces: list) -> float:
@@ -115,7 +120,7 @@ def main() -> None:
         model.fit(gray, box)
     n = len(faces)
 
-    clock = dict.fromkeys(("features", "responses", "regression", "other"), 0.0)
+    clock = dict.fromkeys(("features", "responses", "regression", "polish", "other"), 0.0)
     t0 = time.perf_counter()
     for gray, box in faces:
         _staged_fit(model, gray, box, clock)

@@ -2,13 +2,17 @@
 
 Enzweiler & Gavrila (CVPR 2010, "Integrated pedestrian classification and orientation
 estimation"): four linear-SVM experts on HOG, one per body orientation (front 0°, right 90°,
-back 180°, left 270°), each trained on its orientation's people against background. Their
-outputs, calibrated on held-out data, give
+back 180°, left 270°), each trained on its orientation's people against background. They
+and an orientation term give
 
-- the mixture weights ``w_i = P(ω_i | x)`` (a multinomial Platt scaling of the four expert
-  scores, fitted on held-out orientation-labelled people),
 - ``P(person | x)`` (Platt scaling of the expert scores and of a shared person/background
-  term trained on every person, fitted on held-out people and background), and
+  term trained on every person, fitted on held-out people and background),
+- the mixture weights ``w_i = P(ω_i | x)``: by default the posteriors of an orientation term,
+  a multinomial logistic over eight 45° sectors on the additive-χ² map of HOG, signed HOG
+  and the head's HOG and colour (:mod:`frogcli.features.orientation`), a diagonal's
+  probability split half to each neighbouring expert; or (``calibration.weights =
+  "experts"``) a multinomial Platt scaling of the four expert scores on held-out
+  orientation-labelled people, and
 - the orientation pdf ``p(θ | x) = Σ_i w_i N_wrapped(θ; μ_i, σ = 45°)`` over 360 one-degree
   bins, normalised to sum 1; the maximum-likelihood orientation is its argmax.
 

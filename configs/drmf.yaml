@@ -74,7 +74,6 @@ rlms:
   reg: 5.0
   polish_sigmas_px:
   - 2.0
-  - 2.0
   polish_reg: 2.0
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:

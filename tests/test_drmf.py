@@ -202,14 +202,14 @@ def test_fine_stages_read_finer_maps_and_round_trip(tiny, fine, tmp_path: Path) 
 def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
     from frogcli.synth.faces import render_face
 
-    assert fine.config.rlms.polish_sigmas_px == (2.0, 2.0)   # the default
+    assert fine.config.rlms.polish_sigmas_px == (2.0,)   # the default
     unpolished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
         fine.config.rlms, polish_sigmas_px=())))
     unpolished.pdm_, unpolished.views_ = fine.pdm_, fine.views_
     image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
     box = landmark_box(pts)
     plain, shine = unpolished.fit(image, box), fine.fit(image, box)
-    assert shine.n_iter == plain.n_iter + 2
+    assert shine.n_iter == plain.n_iter + 1
     assert not np.allclose(plain.points, shine.points)
 
 

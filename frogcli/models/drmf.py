@@ -164,7 +164,7 @@ class RLMSConfig:
 
     sigmas_px: tuple[float, ...] = (6.0, 4.0, 3.0, 2.0, 2.0)
     reg: float = 5.0
-    polish_sigmas_px: tuple[float, ...] = (2.0, 2.0)
+    polish_sigmas_px: tuple[float, ...] = (2.0,)
     polish_reg: float = 2.0
 
 

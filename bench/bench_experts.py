@@ -39,6 +39,7 @@ from sklearn.svm import LinearSVC  # noqa: E402
 from frogcli.evaluation.detection import daimler_scores, miss_rate_curve  # noqa: E402
 from frogcli.evaluation.orientation import orientation_scores  # noqa: E402
 from frogcli.features.hog import HogFeatures, HogParams  # noqa: E402
+from frogcli.features.orientation import orientation_classes  # noqa: E402
 from frogcli.features.windows import sample_windows  # noqa: E402
 from frogcli.io.peds import read_negative_images  # noqa: E402
 from frogcli.models.experts import OrientationExperts  # noqa: E402
@@ -113,7 +114,7 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     x_train = np.vstack([x_fit, hog.compute(data.calib.windows)])
     keep = ~np.isnan(train)
     logreg = LogisticRegression(C=1.0, max_iter=5000).fit(
-        x_train[keep], np.round(train[keep] / 45.0).astype(int) % 8)
+        x_train[keep], orientation_classes(train[keep], 8))
     pred = 45.0 * logreg.predict(x_val_pos[labelled])
     result["plain_hog_logreg8"] = orientation_scores(pred, data.val.angles_deg[labelled]).to_dict()
     return result

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from frogcli.features.orientation import orientation_classes
 from frogcli.models.experts import angular_difference_deg
 
 
@@ -45,11 +46,9 @@ def orientation_scores(predicted_deg: np.ndarray, true_deg: np.ndarray) -> Orien
     pred = np.mod(np.asarray(predicted_deg, float), 360.0)
     true = np.mod(np.asarray(true_deg, float), 360.0)
     err = angular_difference_deg(pred, true)
-    cls8_t = np.round(true / 45.0).astype(int) % 8
-    cls8_p = np.round(pred / 45.0).astype(int) % 8
+    cls8_t, cls8_p = orientation_classes(true, 8), orientation_classes(pred, 8)
     cardinal = np.isclose(np.mod(true, 90.0), 0.0) | np.isclose(np.mod(true, 90.0), 90.0)
-    cls4_t = np.round(true / 90.0).astype(int) % 4
-    cls4_p = np.round(pred / 90.0).astype(int) % 4
+    cls4_t, cls4_p = orientation_classes(true, 4), orientation_classes(pred, 4)
     confusion = np.zeros((8, 8), int)
     np.add.at(confusion, (cls8_t, cls8_p), 1)
     acc4 = float(np.mean(cls4_t[cardinal] == cls4_p[cardinal])) if cardinal.any() else float("nan")

@@ -87,7 +87,13 @@ def hog_descriptor(window: WindowConvention, params: HogParams,
     With ``signed``, gradients keep their sign: ``2 * params.nbins`` bins over 0..360°
     (a light face on dark hair and a dark back of the head then differ).
     """
-    size = (window.width, window.height)
+    return descriptor_of_size((window.width, window.height), params, signed)
+
+
+def descriptor_of_size(size: tuple[int, int], params: HogParams,
+                       signed: bool = False) -> cv2.HOGDescriptor:
+    """:func:`hog_descriptor` on a ``(width, height)`` px window of any shape (e.g. the
+    square head region of the orientation term)."""
     block, stride, cell = (params.block,) * 2, (params.stride,) * 2, (params.cell,) * 2
     if not signed:
         return cv2.HOGDescriptor(size, block, stride, cell, params.nbins)

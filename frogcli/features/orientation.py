@@ -19,7 +19,7 @@ import math
 import cv2
 import numpy as np
 
-from frogcli.features.hog import HogFeatures, HogParams, WindowConvention
+from frogcli.features.hog import HogFeatures, HogParams, WindowConvention, descriptor_of_size
 
 #: Window width at which the regions below are given (px); they scale with the window.
 REFERENCE_WIDTH = 48
@@ -80,11 +80,10 @@ class HeadHog:
     """Unsigned and signed HOG of the head and shoulders, resampled to 64×64 grey."""
 
     def __init__(self, nbins: int = 9) -> None:
-        block, stride, cell = ((s, s) for s in HEAD_HOG)
+        params = HogParams(*HEAD_HOG, nbins=nbins)
         size = (HEAD_SIZE, HEAD_SIZE)
-        self._unsigned = cv2.HOGDescriptor(size, block, stride, cell, nbins)
-        self._signed = cv2.HOGDescriptor(size, block, stride, cell, 2 * nbins, 1, -1.0,
-                                         cv2.HOGDescriptor_L2Hys, 0.2, True, 64, True)
+        self._unsigned = descriptor_of_size(size, params)
+        self._signed = descriptor_of_size(size, params, signed=True)
 
     @property
     def n_features(self) -> int:

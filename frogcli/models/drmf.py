@@ -214,6 +214,11 @@ def geometry_of(config: DRMFConfig, fine: bool = False) -> PatchGeometry:
                          window=e.window, step=config.cascade.fine_step if fine else e.step)
 
 
+def box_features(box: Sequence[float]) -> np.ndarray:
+    """What the learnt initialisation reads of a box (x, y, w, h): ``[1, log(w / h)]``."""
+    return np.array([1.0, np.log(box[2] / box[3])])
+
+
 def _config_from_dict(cls: type, data: dict[str, Any]) -> Any:
     kwargs = {}
     hints = {f.name: f for f in dataclasses.fields(cls)}
@@ -324,7 +329,7 @@ class ViewModel:
     def initial(self, box: np.ndarray, n_params: int) -> np.ndarray:
         """Initial canvas parameters for a box (x, y, w, h), zero-padded to ``n_params``."""
         out = np.zeros(n_params)
-        p0 = np.array([1.0, np.log(box[2] / box[3])]) @ self.init_coef
+        p0 = box_features(box) @ self.init_coef
         out[:min(n_params, len(p0))] = p0[:n_params]
         return out
 
@@ -969,7 +974,7 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
         delta[3] = np.radians(rng.uniform(-c.rotation_deg, c.rotation_deg))
         delta[4:6] = rng.uniform(-c.translation_px, c.translation_px, 2)
         frame = compose(model.init_params(boxes[j], 0.0, 0), delta, cfg.reference.face_size)
-        p0 = np.array([1.0, np.log(boxes[j][2] / boxes[j][3])]) @ init_coef
+        p0 = box_features(boxes[j]) @ init_coef
         p0[N_RIGID:] += rng.normal(0.0, c.nonrigid_sd, k) * np.sqrt(model.pdm_.eigenvalues[:k])
         return frame, p0
 
@@ -1054,7 +1059,7 @@ def _fit_init(model: DRMF, members: list[_Sample], boxes: list[np.ndarray], yaw:
     """
     if model.config.views.init == "box":
         return model.box_init(yaw, k)
-    A = np.array([[1.0, np.log(b[2] / b[3])] for b in boxes])
+    A = np.stack([box_features(b) for b in boxes])
     T = np.stack([model.to_canvas(s.p_reg, model.init_params(b, 0.0, 0))
                   for s, b in zip(members, boxes, strict=True)])
     coef, *_ = np.linalg.lstsq(A, T, rcond=None)

@@ -35,11 +35,12 @@ train:
   shared_term: true           # a 5th SVM, all people (INRIA too) vs background, in P(person)
   orientation_term: true      # four jointly trained linear orientation experts (multinomial)
   orientation_signed: true    # ... on HOG + signed HOG (18 bins over 0..360 deg)
-  orientation_head: true      # ... + the head's HOG at 2x resolution and its colour (skin, Lab)
+  orientation_head: true      # ... + the head's HOG and its colour (skin, Lab)
   orientation_colour_weight: 10.0  # scale of the head colour block
+  orientation_detail: 2       # the head blocks read the input window at 2x the model size (1: the 48x96 window)
   orientation_classes: 8      # 8 sectors of 45 deg (a diagonal's probability split on both experts) | 4
   orientation_map: chi2       # linear on the features | on their additive chi2 map
-  orientation_C: 1.0
+  orientation_C: 0.5
   orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import h5py
 import numpy as np
 import pytest
@@ -153,7 +154,6 @@ def test_orientation_scores() -> None:
 
 def test_daimler_bias_is_added() -> None:
     x = np.zeros((1, 1980), np.float32)
-    import cv2
 
     assert daimler_scores(x)[0] == pytest.approx(
         float(np.ravel(cv2.HOGDescriptor_getDaimlerPeopleDetector())[-1]))
@@ -230,6 +230,7 @@ def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> 
     assert loaded.metrics_["bootstrap_rounds"] == 1
     raw = 1980 + 3960 + HeadHog().n_features + 48
     assert loaded.orientation_signed_ and loaded.term_head_ and loaded.term_map_ == "chi2"
+    assert loaded.term_detail_ == tiny_model.term_detail_ == 2
     assert loaded.term_coef_.shape == (8, 3 * raw) and loaded.term_dims_ == raw
     np.testing.assert_array_equal(loaded.orient_split_, split_diagonals(8))
     with h5py.File(path) as h5:
@@ -249,7 +250,8 @@ def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
     model.save(path)
     with h5py.File(path, "r+") as h5:
         del h5["calibration/orient_split"]
-        for key in ("orientation_head", "orientation_colour_weight", "orientation_map"):
+        for key in ("orientation_head", "orientation_colour_weight", "orientation_map",
+                    "orientation_detail"):
             del h5.attrs[key]
         h5.attrs["frog_format_version"] = 1
     loaded = OrientationExperts.load(path)
@@ -257,6 +259,64 @@ def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
     windows = person_windows(3, 9).windows
     np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
                                atol=1e-12)
+
+
+def test_format_2_artefact_reads_the_head_from_the_model_window(
+        tiny_model: OrientationExperts, tmp_path: Path) -> None:
+    """A v2 file (no orientation_detail) reads the head blocks from the 48×96 window."""
+    path = tmp_path / "v2.h5"
+    tiny_model.save(path)
+    with h5py.File(path, "r+") as h5:
+        del h5.attrs["orientation_detail"]
+        h5.attrs["frog_format_version"] = 2
+    loaded = OrientationExperts.load(path)
+    assert loaded.term_detail_ == 1
+    windows = person_windows(3, 9).windows
+    assert loaded.detail_windows(windows) is None
+    raw = loaded.features(windows)
+    assert raw.shape[1] == loaded.term_dims_
+    assert np.all(np.isclose(loaded.orientation_pdf(windows).sum(axis=1), 1.0))
+
+
+def test_orientation_term_reads_the_source_window_at_twice_the_size(
+        tiny_model: OrientationExperts) -> None:
+    """The head blocks see the input resampled to 96×192, not the 48×96 window upsampled;
+    precomputed detail windows give the same result as the source windows."""
+    rng = np.random.default_rng(4)
+    sources = [cv2.add(cv2.resize(w, (96, 192), interpolation=cv2.INTER_CUBIC),
+                       rng.integers(0, 40, (192, 96, 3), dtype=np.uint8))
+               for w in person_windows(4, 11).windows]
+    detail = tiny_model.detail_windows(sources)
+    assert detail.shape == (len(sources), 192, 96, 3)
+    np.testing.assert_array_equal(detail[0], sources[0])  # already at the detail size
+    model_windows = tiny_model.prepare(sources)
+    from_sources = tiny_model.predict(sources)
+    from_both = tiny_model.predict(model_windows, detail=detail)
+    np.testing.assert_allclose(from_both.pdf, from_sources.pdf, atol=1e-12)
+    upsampled = tiny_model.predict(model_windows)  # the fine texture is gone
+    assert not np.allclose(upsampled.weights, from_sources.weights, atol=1e-6)
+    np.testing.assert_allclose(upsampled.person_probability, from_sources.person_probability,
+                               atol=1e-12)  # P(person) reads the 48×96 window only
+
+
+def test_person_windows_keep_their_detail_windows(tmp_path: Path) -> None:
+    from frogcli.io.peds import PersonWindows, read_orientation_crops
+
+    rng = np.random.default_rng(0)
+    rows = ["file,person_id,camera,orientation_deg"]
+    for i, angle in enumerate((0, 90, 135)):
+        cv2.imwrite(str(tmp_path / f"p{i}.png"), rng.integers(0, 255, (128, 48, 3), np.uint8))
+        rows.append(f"p{i}.png,{i},1,{angle}")
+    (tmp_path / "labels.csv").write_text("\n".join(rows) + "\n")
+    plain = read_orientation_crops(tmp_path, WindowConvention())
+    crops = read_orientation_crops(tmp_path, WindowConvention(), detail=2)
+    assert plain.detail is None and crops.detail.shape == (3, 192, 96, 3)
+    np.testing.assert_array_equal(crops.windows, plain.windows)
+    both = PersonWindows.concat([crops.subset(np.array([0, 2])), crops.flipped()])
+    assert both.detail.shape == (5, 192, 96, 3)
+    np.testing.assert_array_equal(both.detail[2], crops.detail[0, :, ::-1])
+    np.testing.assert_array_equal(both.angles_deg, [0, 135, 0, 270, 225])
+    assert PersonWindows.concat([crops, plain]).detail is None
 
 
 def test_person_probability_skips_the_orientation_term(tiny_model: OrientationExperts) -> None:

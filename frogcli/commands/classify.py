@@ -62,9 +62,9 @@ def register(app: typer.Typer) -> None:
         console.set_quiet(quiet or json_out)
         model = OrientationExperts.load(experts)
         files = collect_images(inputs)
-        windows = model.prepare([read_image(p) for p in files], strict=strict,
-                                names=[str(p) for p in files])
-        out = model.predict(windows)
+        images, names = [read_image(p) for p in files], [str(p) for p in files]
+        windows = model.prepare(images, strict=strict, names=names)
+        out = model.predict(windows, detail=model.detail_windows(images, strict, names))
         results = []
         for i, path in enumerate(files):
             item = {"file": str(path),

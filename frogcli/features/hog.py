@@ -13,7 +13,7 @@ The convention (stored in every experts artefact): a 1:2 window in which the per
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import cv2
 import numpy as np
@@ -55,6 +55,10 @@ class WindowConvention:
     def to_dict(self) -> dict[str, float | int]:
         """The convention as a JSON-ready dict."""
         return asdict(self)
+
+    def scaled(self, factor: int) -> WindowConvention:
+        """The same convention at ``factor`` times the window size (e.g. 96×192 for 2)."""
+        return replace(self, width=self.width * factor, height=self.height * factor)
 
 
 @dataclass(frozen=True)

@@ -2,10 +2,11 @@
 
 The person experts see the whole window in the Daimler HOG layout, where the head is a few
 cells wide. Telling front from back — the main orientation error of HOG on 48×96 windows —
-needs the head: its HOG at twice the resolution (unsigned and signed gradients) and its
-colour (skin where a face is, hair where the back of the head is). The regions are fixed in
-the window convention (person 3/4 of the window height, centred), given at the 48×96
-reference size and scaled with the window.
+needs the head: its HOG (unsigned and signed gradients) and its colour (skin where a face
+is, hair where the back of the head is). The regions are fixed in the window convention
+(person 3/4 of the window height, centred), given at the 48×96 reference size and scaled
+with the window; the model reads them from the window at twice its size (``detail``), so the
+head keeps the input's resolution.
 
 An explicit additive-χ² feature map (Vedaldi & Zisserman, PAMI 2012) lets a linear model on
 these histograms act like an additive-kernel one: measured on the VIPeR orientation crops,
@@ -127,7 +128,8 @@ class OrientationFeatures:
         self.head = HeadHog(hog.nbins) if head else None
         self.colour_weight = float(colour_weight)
 
-    def compute(self, windows: np.ndarray, hog: np.ndarray) -> np.ndarray:
+    def compute(self, windows: np.ndarray, hog: np.ndarray,
+                detail: np.ndarray | None = None) -> np.ndarray:
         """Term features ``(N, D)`` float32.
 
         Parameters
@@ -136,11 +138,15 @@ class OrientationFeatures:
             Model windows.
         hog : (N, D0) float32
             Their unsigned window HOG.
+        detail : (N, kH, kW, 3) uint8, optional
+            The same windows at a larger size, read from the source images: the head blocks
+            look at these (default: the model windows).
         """
         blocks = [hog, self.signed.compute(windows)]
         if self.head is not None:
-            blocks += [self.head.compute(windows),
-                       self.colour_weight * head_colour_features(windows)]
+            head = windows if detail is None else detail
+            blocks += [self.head.compute(head),
+                       self.colour_weight * head_colour_features(head)]
         return np.hstack(blocks)
 
 

@@ -43,12 +43,16 @@ class PersonWindows:
         where unknown.
     names : (N,) str
         File names.
+    detail : (N, kH, kW, 3) uint8, optional
+        The same windows at ``k`` times the model size, read from the source crops (what the
+        orientation term's head blocks look at); None when not read.
     """
 
     windows: np.ndarray
     groups: np.ndarray
     angles_deg: np.ndarray
     names: np.ndarray
+    detail: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.windows)
@@ -56,20 +60,26 @@ class PersonWindows:
     def subset(self, mask: np.ndarray) -> PersonWindows:
         """The windows where ``mask`` (bool or index array) selects."""
         return PersonWindows(self.windows[mask], self.groups[mask], self.angles_deg[mask],
-                             self.names[mask])
+                             self.names[mask],
+                             None if self.detail is None else self.detail[mask])
 
     def flipped(self) -> PersonWindows:
         """Mirror images: x flipped, angle -> (360 - angle) mod 360."""
         return PersonWindows(np.ascontiguousarray(self.windows[:, :, ::-1]), self.groups,
-                             np.mod(360.0 - self.angles_deg, 360.0), self.names)
+                             np.mod(360.0 - self.angles_deg, 360.0), self.names,
+                             None if self.detail is None
+                             else np.ascontiguousarray(self.detail[:, :, ::-1]))
 
     @staticmethod
     def concat(parts: list[PersonWindows]) -> PersonWindows:
-        """All windows of ``parts`` in order."""
+        """All windows of ``parts`` in order (``detail`` only when every part has it)."""
+        details = [p.detail for p in parts]
         return PersonWindows(np.concatenate([p.windows for p in parts]),
                              np.concatenate([p.groups for p in parts]),
                              np.concatenate([p.angles_deg for p in parts]),
-                             np.concatenate([p.names for p in parts]))
+                             np.concatenate([p.names for p in parts]),
+                             None if any(d is None for d in details)
+                             else np.concatenate(details))
 
 
 def list_images(folder: Path) -> list[Path]:
@@ -97,21 +107,22 @@ def inria_group(name: str) -> str:
     return f"inria:{match.group(1)}" if match else f"inria:{Path(name).stem}"
 
 
-def read_inria_crops(folder: Path, convention: WindowConvention) -> PersonWindows:
+def read_inria_crops(folder: Path, convention: WindowConvention, detail: int = 1
+                     ) -> PersonWindows:
     """INRIA person crops (96×160 with a 16 px border) -> windows grouped by source image.
 
     Crops are grouped by source image: the file name without its trailing person letter(s)
-    (``crop001001a.png`` and ``crop001001c.png`` come from one image).
+    (``crop001001a.png`` and ``crop001001c.png`` come from one image). With ``detail`` > 1
+    the windows are also kept at that multiple of the model size.
     """
     files = list_images(folder)
-    windows = np.empty((len(files), convention.height, convention.width, 3), np.uint8)
+    windows = _Windows(len(files), convention, detail)
     groups = []
     for i, path in enumerate(files):
-        image = read_image(path)
-        windows[i] = to_model_window(inria_crop_to_window(image), convention, name=str(path))
+        windows.put(i, inria_crop_to_window(read_image(path)), False, str(path))
         groups.append(inria_group(path.name))
-    return PersonWindows(windows, np.asarray(groups), np.full(len(files), np.nan),
-                         np.asarray([p.name for p in files]))
+    return PersonWindows(windows.model, np.asarray(groups), np.full(len(files), np.nan),
+                         np.asarray([p.name for p in files]), windows.detail)
 
 
 def read_orientation_labels(folder: Path) -> list[dict[str, str]]:
@@ -148,7 +159,8 @@ def read_orientation_labels(folder: Path) -> list[dict[str, str]]:
 
 
 def read_orientation_crops(folder: Path, convention: WindowConvention,
-                           tight: bool = True, strict: bool = False) -> PersonWindows:
+                           tight: bool = True, strict: bool = False, detail: int = 1
+                           ) -> PersonWindows:
     """Orientation-labelled person crops (a folder with ``labels.csv``) -> windows.
 
     Parameters
@@ -160,19 +172,38 @@ def read_orientation_crops(folder: Path, convention: WindowConvention,
         already are 1:2 windows or INRIA crops are taken as they are.
     strict : bool
         Reject crops that are not 1:2 windows (only with ``tight`` false).
+    detail : int
+        Also keep the windows at this multiple of the model size (``PersonWindows.detail``).
     """
     rows = read_orientation_labels(folder)
-    windows = np.empty((len(rows), convention.height, convention.width, 3), np.uint8)
+    windows = _Windows(len(rows), convention, detail)
     for i, row in enumerate(rows):
         path = Path(folder) / row["file"]
         image = read_image(path)
         h, w = image.shape[:2]
         if tight and w / h < 0.5 * (1 - 0.5 * convention.aspect_tolerance):
             image = tight_crop_to_window(image, convention.person_fraction)
-        windows[i] = to_model_window(image, convention, strict and not tight, str(path))
+        windows.put(i, image, strict and not tight, str(path))
     groups = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
     angles = np.mod(np.asarray([float(r["orientation_deg"]) for r in rows]), 360.0)
-    return PersonWindows(windows, groups, angles, np.asarray([r["file"] for r in rows]))
+    return PersonWindows(windows.model, groups, angles, np.asarray([r["file"] for r in rows]),
+                         windows.detail)
+
+
+class _Windows:
+    """Model-size windows being read, and (``detail`` > 1) the same at ``detail``× the size."""
+
+    def __init__(self, n: int, convention: WindowConvention, detail: int) -> None:
+        self.convention = convention
+        self.model = np.empty((n, convention.height, convention.width, 3), np.uint8)
+        self.large = convention.scaled(detail) if detail > 1 else None
+        self.detail = None if self.large is None else \
+            np.empty((n, self.large.height, self.large.width, 3), np.uint8)
+
+    def put(self, i: int, image: np.ndarray, strict: bool, name: str) -> None:
+        self.model[i] = to_model_window(image, self.convention, strict, name)
+        if self.detail is not None:
+            self.detail[i] = to_model_window(image, self.large, strict, name)
 
 
 def read_negative_images(folder: Path) -> tuple[list[np.ndarray], list[str]]:

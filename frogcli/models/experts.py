@@ -50,7 +50,7 @@ from frogcli.io.artefacts import (
 from frogcli.io.peds import PersonWindows
 
 EXPERTS_FORMAT = "orientation-experts"
-EXPERTS_FORMAT_VERSION = 2
+EXPERTS_FORMAT_VERSION = 3
 #: File name of the shipped default model in the package's resources/models/.
 DEFAULT_FILE = "experts-default.h5"
 EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
@@ -113,6 +113,11 @@ class TrainSection:
         back accuracy 86.5 % -> 90.5 %).
     orientation_colour_weight : float
         Scale of the head colour block in those features.
+    orientation_detail : int
+        The head blocks read the window at this multiple of the model size, resampled from
+        the input image (1: the 48×96 model window itself, where the head is 24 px wide).
+        At 2 a VIPeR crop keeps its own resolution (5-fold CV by person on VIPeR: MAE
+        19.8° -> 18.5°).
     orientation_classes : {4, 8}
         Classes of the term: the four experts (diagonals as half targets of both
         neighbours), or eight 45° sectors whose probabilities are split onto the four
@@ -148,9 +153,10 @@ class TrainSection:
     orientation_signed: bool = True
     orientation_head: bool = True
     orientation_colour_weight: float = 10.0
+    orientation_detail: int = 2
     orientation_classes: int = 8
     orientation_map: Literal["linear", "chi2"] = "chi2"
-    orientation_C: float = 1.0
+    orientation_C: float = 0.5
     orientation_with_calib: bool = True
     shift_copies: int = 1
     shift_px: int = 2
@@ -163,6 +169,9 @@ class TrainSection:
         if self.orientation_classes not in (4, 8):
             raise ConfigError(f"train.orientation_classes {self.orientation_classes}: "
                               "expected 4 or 8")
+        if not 1 <= self.orientation_detail <= 4:
+            raise ConfigError(f"train.orientation_detail {self.orientation_detail}: expected "
+                              "1..4 (times the model window size)")
         if self.orientation_map not in ("linear", "chi2"):
             raise ConfigError(f"train.orientation_map {self.orientation_map!r}: expected "
                               "linear or chi2")
@@ -340,6 +349,7 @@ class OrientationExperts:
         self.orientation_signed_ = False
         self.term_head_ = False
         self.term_colour_weight_ = 10.0
+        self.term_detail_ = 1
         self.term_map_ = "linear"
         self.orient_split_ = np.eye(4)
 
@@ -367,6 +377,19 @@ class OrientationExperts:
             return windows
         return to_model_windows(list(windows), self.window, strict, names)
 
+    def detail_windows(self, windows: Sequence[np.ndarray] | np.ndarray, strict: bool = False,
+                       names: Sequence[str] | None = None) -> np.ndarray | None:
+        """Input windows of any size -> the larger windows the orientation term's head blocks
+        read (``term_detail_`` × the model size), or None when it reads the model windows.
+        Windows already at the model size can only be upsampled: pass the source images."""
+        if not self.term_head_ or self.term_detail_ == 1:
+            return None
+        large = self.window.scaled(self.term_detail_)
+        if isinstance(windows, np.ndarray) and windows.ndim == 4 and \
+                windows.shape[1:3] == (large.height, large.width):
+            return windows
+        return to_model_windows(list(windows), large, strict, names)
+
     def _orientation_features(self) -> OrientationFeatures:
         if self._term_features is None:
             self._term_features = OrientationFeatures(self.config.window, self.config.hog,
@@ -374,14 +397,17 @@ class OrientationExperts:
         return self._term_features
 
     def features(self, windows: Sequence[np.ndarray] | np.ndarray,
-                 orientation: bool = True) -> np.ndarray:
+                 orientation: bool = True, detail: np.ndarray | None = None) -> np.ndarray:
         """Model features of the windows: HOG ``(N, D)`` float32, then (with ``orientation``
-        and a term that uses them) the signed HOG and the head blocks of the term."""
-        windows = self.prepare(windows)
-        hog = self._features().compute(windows)
+        and a term that uses them) the signed HOG and the head blocks of the term, read from
+        ``detail`` (see ``detail_windows``; default: made from ``windows``)."""
+        model_windows = self.prepare(windows)
+        hog = self._features().compute(model_windows)
         if not (orientation and self.orientation_signed_):
             return hog
-        return self._orientation_features().compute(windows, hog)
+        if detail is None:
+            detail = self.detail_windows(windows)
+        return self._orientation_features().compute(model_windows, hog, detail)
 
     def _term_input(self, features: np.ndarray) -> np.ndarray:
         return additive_chi2_map(features) if self.term_map_ == "chi2" else features
@@ -431,17 +457,24 @@ class OrientationExperts:
         return self._basis_cache
 
     # ------------------------------------------------------------------------ public API
-    def predict(self, windows: Sequence[np.ndarray] | np.ndarray) -> ExpertsOutput:
+    def predict(self, windows: Sequence[np.ndarray] | np.ndarray,
+                detail: np.ndarray | None = None) -> ExpertsOutput:
         """Everything about each window.
 
         Parameters
         ----------
         windows : list of (H, W, 3) uint8 BGR, or (N, H, W, 3) uint8
             1:2 windows in the model's convention, any size (INRIA 96×160 crops too).
+        detail : (N, kH, kW, 3) uint8, optional
+            Their ``detail_windows`` when ``windows`` are already model-size (else made here).
         """
         self._check_fitted()
+        if detail is None:
+            detail = self.detail_windows(windows)
         windows = self.prepare(windows)
-        parts = [self.outputs_from_scores(self.svm_scores(self.features(windows[i:i + CHUNK])))
+        parts = [self.outputs_from_scores(self.svm_scores(self.features(
+                     windows[i:i + CHUNK], detail=None if detail is None
+                     else detail[i:i + CHUNK])))
                  for i in range(0, len(windows), CHUNK)]
         if len(parts) == 1:
             return parts[0]
@@ -529,12 +562,9 @@ class OrientationExperts:
                 break
         if tr.orientation_term:
             report("orientation term", 0, 1)
-            windows, x_term, angles = people.windows, x_people[:len(people)], people.angles_deg
-            if tr.orientation_with_calib and len(calib_people):
-                windows = np.concatenate([windows, calib_people.windows])
-                x_term = np.vstack([x_term, hog.compute(calib_people.windows)])
-                angles = np.concatenate([angles, calib_people.angles_deg])
-            self._fit_orientation_term(windows, x_term, angles)
+            term_people = PersonWindows.concat([people, calib_people]) \
+                if tr.orientation_with_calib and len(calib_people) else people
+            self._fit_orientation_term(term_people)
             report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
@@ -585,21 +615,14 @@ class OrientationExperts:
         self.n_svm_ = len(coefs)
         self.orient_rows_ = np.arange(4)
 
-    def _fit_orientation_term(self, windows: np.ndarray, x_hog: np.ndarray,
-                              angles: np.ndarray) -> None:
-        """Fit the four jointly trained linear orientation experts (see ``TrainSection``).
+    def _fit_orientation_term(self, people: PersonWindows) -> None:
+        """Fit the orientation term (see ``TrainSection``) on the labelled ``people``.
 
-        Parameters
-        ----------
-        windows : (N, H, W, 3) uint8
-            The training (and calibration) people, not shifted: shifted copies blur the
-            head, measured worse.
-        x_hog : (N, D) float32
-            Their HOG.
-        angles : (N,) float
-            Orientations in degrees, NaN where unknown (left out).
+        The training (and calibration) people are not shifted: shifted copies blur the head,
+        measured worse. People without an orientation (NaN) are left out.
         """
         tr = self.config.train
+        angles = people.angles_deg
         n_classes = tr.orientation_classes
         if n_classes == 4:
             rows, labels, weights = _orientation_targets(angles, soft_diagonals=True)
@@ -616,11 +639,12 @@ class OrientationExperts:
         self.orientation_signed_ = bool(tr.orientation_signed)
         self.term_head_ = bool(tr.orientation_head and tr.orientation_signed)
         self.term_colour_weight_ = float(tr.orientation_colour_weight)
+        self.term_detail_ = int(tr.orientation_detail) if self.term_head_ else 1
         self.term_map_ = tr.orientation_map
         self._term_features = None
-        x = x_hog
-        if self.orientation_signed_:
-            x = self._orientation_features().compute(windows, x_hog)
+        labelled = people.subset(np.unique(rows))
+        rows = np.searchsorted(np.unique(rows), rows)
+        x = self.features(labelled.windows, detail=self.people_detail(labelled))
         term = LogisticRegression(C=tr.orientation_C, max_iter=5000)
         term.fit(self._term_input(x[rows]), labels, sample_weight=weights)
         # classes without training people (e.g. no diagonals) get probability ~0
@@ -638,7 +662,7 @@ class OrientationExperts:
                    rng: np.random.Generator) -> dict[str, float | int]:
         cfg = self.config
         hog = self._features()
-        s_pos = self.svm_scores(self.features(people.windows))
+        s_pos = self.svm_scores(self.features(people.windows, detail=self.people_detail(people)))
         negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
         hard = mine_hard_negatives(negative_images, hog,
                                    lambda f: self.person_margin(self.svm_scores(f)),
@@ -664,6 +688,14 @@ class OrientationExperts:
             self._fit_weight_calibration(s_pos, rows, labels, weights)
         return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
                 "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
+
+    def people_detail(self, people: PersonWindows) -> np.ndarray | None:
+        """``people.detail`` if those are the windows the term reads, else None (then
+        ``features`` and ``predict`` make them from the model windows)."""
+        large = self.window.scaled(self.term_detail_)
+        if people.detail is None or people.detail.shape[1:3] != (large.height, large.width):
+            return None
+        return people.detail
 
     def _fit_weight_calibration(self, s_pos: np.ndarray, rows: np.ndarray, labels: np.ndarray,
                                 weights: np.ndarray) -> None:
@@ -710,6 +742,7 @@ class OrientationExperts:
                  "orientation_signed": bool(self.orientation_signed_),
                  "orientation_head": bool(self.term_head_),
                  "orientation_colour_weight": float(self.term_colour_weight_),
+                 "orientation_detail": int(self.term_detail_),
                  "orientation_map": self.term_map_}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
@@ -759,6 +792,7 @@ class OrientationExperts:
                 model.term_head_ = bool(a.get("orientation_head", False))
                 model.term_colour_weight_ = float(a.get("orientation_colour_weight", 5.0))
                 model.term_map_ = str(a.get("orientation_map", "linear"))
+                model.term_detail_ = int(a.get("orientation_detail", 1))
         except (KeyError, ConfigError) as exc:
             raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
                                 f"({exc}): {_FIX}") from None

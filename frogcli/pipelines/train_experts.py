@@ -155,8 +155,11 @@ class TrainedExperts:
 def load_experts_data(config: ExpertsConfig) -> ExpertsData:
     """Read and split the people and negative images (flipped people added to every part)."""
     data, split = config.data, config.split
-    inria = read_inria_crops(data.folder("inria"), config.window)
-    viper = read_orientation_crops(data.folder("viper"), config.window, tight=True)
+    tr = config.train
+    detail = tr.orientation_detail if tr.orientation_term and tr.orientation_head else 1
+    inria = read_inria_crops(data.folder("inria"), config.window, detail)
+    viper = read_orientation_crops(data.folder("viper"), config.window, tight=True,
+                                   detail=detail)
     images, names = read_negative_images(data.folder("negatives"))
     fractions = (split.val_fraction, split.calib_fraction)
     part_i = split_groups(inria.groups, fractions, split.seed)
@@ -186,7 +189,7 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
     and orientation errors of ``model`` on held-out people and background images."""
     negs = sample_windows(negative_images, n_negatives, model.window,
                           np.random.default_rng(seed))
-    out_pos = model.predict(people.windows)
+    out_pos = model.predict(people.windows, detail=model.people_detail(people))
     curve = miss_rate_curve(out_pos.person_probability, model.person_probability(negs))
     result: dict[str, Any] = {
         "val_people": len(people), "val_negative_windows": n_negatives,

@@ -41,6 +41,7 @@ train:
   orientation_classes: 8      # 8 sectors of 45 deg (a diagonal's probability split on both experts) | 4
   orientation_map: chi2       # linear on the features | on their additive chi2 map
   orientation_C: 0.5
+  orientation_temperature_folds: 3  # temperature of the term's posteriors, fitted by 3 folds (by person) for the pdf's likelihood (< 2: none)
   orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y

@@ -31,6 +31,7 @@ from frogcli.models.experts import (
     ExpertsModelConfig,
     OrientationExperts,
     TrainSection,
+    pdf_temperature,
     wrapped_gaussian_pdf,
 )
 from frogcli.pipelines.train_experts import ExpertsConfig
@@ -119,6 +120,30 @@ def test_pdf_sums_to_one_and_peaks_at_dominant_expert() -> None:
         assert int(pdf.argmax()) == angle
     half = wrapped_gaussian_pdf(np.array([[0.5, 0.5, 0.0, 0.0]]))
     assert int(half.argmax()) == 45
+
+
+def test_pdf_temperature_undoes_under_and_overconfidence() -> None:
+    """Logits of a calibrated four-class model, scaled down (up), are sharpened (softened)."""
+    from frogcli.models.experts import _wrapped_basis
+
+    rng = np.random.default_rng(0)
+    logits = rng.normal(0.0, 2.0, (4000, 4))
+    p = np.exp(logits - logits.max(axis=1, keepdims=True))
+    p /= p.sum(axis=1, keepdims=True)
+    labels = (rng.random((4000, 1)) > np.cumsum(p, axis=1)).sum(axis=1)  # drawn from p
+    angles = 90.0 * labels + rng.uniform(-20, 20, 4000)
+    pdfs = _wrapped_basis(np.array([0.0, 90.0, 180.0, 270.0]), 45.0, 360)
+    t_calibrated = pdf_temperature(logits, pdfs, angles)
+    assert pdf_temperature(logits / 3.0, pdfs, angles) > 2.0 * t_calibrated
+    assert pdf_temperature(logits * 3.0, pdfs, angles) < 0.5 * t_calibrated
+    assert 0.5 < t_calibrated < 2.5
+
+
+def test_shipped_term_weights_carry_the_fitted_temperature() -> None:
+    model = OrientationExperts.load("default")
+    t = model.metrics_["orientation_temperature"]
+    assert 0.5 <= t <= 4.0
+    np.testing.assert_allclose(model.orient_coef_, t * np.eye(8))
 
 
 def test_platt_recovers_known_sigmoid() -> None:

@@ -141,8 +141,8 @@ def test_pdf_temperature_undoes_under_and_overconfidence() -> None:
 
 def test_shipped_term_weights_carry_the_fitted_temperature() -> None:
     model = OrientationExperts.load("default")
-    t = model.metrics_["orientation_temperature"]
-    assert 0.5 <= t <= 4.0
+    t = model.term_temperature_
+    assert 0.5 <= t <= 4.0 and t == model.metrics_["orientation_temperature"]
     np.testing.assert_allclose(model.orient_coef_, t * np.eye(8))
 
 

@@ -332,6 +332,12 @@ class OrientationExperts:
         Whether the model features include the signed HOG.
     term_head_ : bool
         Whether they include the head HOG and colour.
+    term_detail_ : int
+        The head blocks read the input window at this multiple of the model size (1: the
+        model window; see ``detail_windows``).
+    term_temperature_ : float
+        Temperature of the term's posteriors (fitted by ``_fit_temperature``; with
+        ``calibration.weights = term`` it is ``orient_coef_``'s diagonal).
     term_map_ : {"linear", "chi2"}
     person_coef_, person_intercept_ : (n_svm_,) float, float
         Platt scaling of the SVM scores to P(person).
@@ -677,8 +683,11 @@ class OrientationExperts:
         folds, n_classes = tr.orientation_temperature_folds, self.term_coef_.shape[0]
         if folds < 2 or len(np.unique(groups)) < folds:
             return 1.0
+        splits = list(GroupKFold(folds).split(x, groups=groups))
+        if any(len(np.unique(labels[fit_rows])) < 2 for fit_rows, _ in splits):
+            return 1.0  # too few people: a fold would learn one orientation
         logits = np.zeros((len(x), n_classes))
-        for fit_rows, held_rows in GroupKFold(folds).split(x, groups=groups):
+        for fit_rows, held_rows in splits:
             coef, intercept = _multinomial_term(x[fit_rows], labels[fit_rows],
                                                 (weights * balance)[fit_rows], n_classes,
                                                 tr.orientation_C)
@@ -828,6 +837,7 @@ class OrientationExperts:
             raise ArtefactError(f"{path}: SVM weights have {model.coef_.shape[1]} dims, the HOG "
                                 f"layout gives {model._features().n_features}: {_FIX}")
         model.metrics_ = dict(art.metrics)
+        model.term_temperature_ = float(model.metrics_.get("orientation_temperature", 1.0))
         model.provenance_ = dict(art.provenance)
         return model
 

@@ -89,7 +89,7 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     negs = sample_windows(data.val_negatives, config.split.val_negatives, model.window, rng)
     hog = HogFeatures(model.window, HogParams())
     x_val_pos, x_val_neg = hog.compute(data.val.windows), hog.compute(negs)
-    out_pos = model.predict(data.val.windows, detail=model.people_detail(data.val))
+    out_pos = model.predict(data.val.windows, detail=data.val.detail)
     result = {}
     ours = miss_rate_curve(out_pos.person_probability, model.person_probability(negs))
     peer = miss_rate_curve(daimler_scores(x_val_pos), daimler_scores(x_val_neg))

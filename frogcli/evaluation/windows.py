@@ -167,7 +167,7 @@ def _plot_curves(path: Path, ours: MissRateCurve, peer: MissRateCurve | None) ->
 def _evaluate_orientation(path: Path, options: EvalOptions) -> EvalReport:
     model = _load_experts(options, path)
     crops = read_orientation_crops(path, model.window, tight=True, detail=model.term_detail_)
-    out = model.predict(crops.windows, detail=model.people_detail(crops))
+    out = model.predict(crops.windows, detail=crops.detail)
     scores = orientation_scores(out.orientation_deg, crops.angles_deg)
     summary = {"kind": ORIENTATION_KIND, "dataset": str(path),
                "experts": str(options.extra.get("experts")), **scores.to_dict(),

@@ -110,10 +110,10 @@ class TrainSection:
         the orientation term's features: unsigned HOG cannot tell a face from the back of a
         head, the main error of the SVM experts (val MAE 35.5° -> 27.4°).
     orientation_head : bool
-        Add the head's HOG at twice the resolution (unsigned and signed) and its colour (skin
-        share, Lab) to the term's features (``frogcli.features.orientation``): the back of a
-        head taken for a face was the main error left (5-fold CV by person on VIPeR: front /
-        back accuracy 86.5 % -> 90.5 %).
+        Add the head's HOG (unsigned and signed) and its colour (skin share, Lab), read at
+        ``orientation_detail``, to the term's features (``frogcli.features.orientation``):
+        the back of a head taken for a face was the main error left (5-fold CV by person on
+        VIPeR: front / back accuracy 86.5 % -> 90.5 %).
     orientation_colour_weight : float
         Scale of the head colour block in those features.
     orientation_detail : int
@@ -414,13 +414,12 @@ class OrientationExperts:
                  orientation: bool = True, detail: np.ndarray | None = None) -> np.ndarray:
         """Model features of the windows: HOG ``(N, D)`` float32, then (with ``orientation``
         and a term that uses them) the signed HOG and the head blocks of the term, read from
-        ``detail`` (see ``detail_windows``; default: made from ``windows``)."""
+        ``detail`` (any size, see ``detail_windows``; default: made from ``windows``)."""
         model_windows = self.prepare(windows)
         hog = self._features().compute(model_windows)
         if not (orientation and self.orientation_signed_):
             return hog
-        if detail is None:
-            detail = self.detail_windows(windows)
+        detail = self.detail_windows(windows if detail is None else detail)
         return self._orientation_features().compute(model_windows, hog, detail)
 
     def _term_input(self, features: np.ndarray) -> np.ndarray:
@@ -479,12 +478,13 @@ class OrientationExperts:
         ----------
         windows : list of (H, W, 3) uint8 BGR, or (N, H, W, 3) uint8
             1:2 windows in the model's convention, any size (INRIA 96×160 crops too).
-        detail : (N, kH, kW, 3) uint8, optional
-            Their ``detail_windows`` when ``windows`` are already model-size (else made here).
+        detail : list or (N, H', W', 3) uint8, optional
+            The same windows larger (e.g. ``PersonWindows.detail``), when ``windows`` are
+            already model-size; brought to the term's size by ``detail_windows`` (default:
+            made from ``windows``).
         """
         self._check_fitted()
-        if detail is None:
-            detail = self.detail_windows(windows)
+        detail = self.detail_windows(windows if detail is None else detail)
         windows = self.prepare(windows)
         parts = [self.outputs_from_scores(self.svm_scores(self.features(
                      windows[i:i + CHUNK], detail=None if detail is None
@@ -657,10 +657,11 @@ class OrientationExperts:
         self.term_detail_ = int(tr.orientation_detail) if self.term_head_ else 1
         self.term_map_ = tr.orientation_map
         self._term_features = None
-        labelled = people.subset(np.unique(rows))
-        rows = np.searchsorted(np.unique(rows), rows)
+        kept = np.unique(rows)
+        labelled = people.subset(kept)
+        rows = np.searchsorted(kept, rows)
         x = self._term_input(self.features(labelled.windows,
-                                           detail=self.people_detail(labelled))[rows])
+                                           detail=labelled.detail)[rows])
         self.term_coef_, self.term_intercept_ = _multinomial_term(
             x, labels, weights * balance, n_classes, tr.orientation_C)
         self.term_classes_seen_ = [int(k) for k in seen]
@@ -699,7 +700,7 @@ class OrientationExperts:
                    rng: np.random.Generator) -> dict[str, float | int]:
         cfg = self.config
         hog = self._features()
-        s_pos = self.svm_scores(self.features(people.windows, detail=self.people_detail(people)))
+        s_pos = self.svm_scores(self.features(people.windows, detail=people.detail))
         negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
         hard = mine_hard_negatives(negative_images, hog,
                                    lambda f: self.person_margin(self.svm_scores(f)),
@@ -725,14 +726,6 @@ class OrientationExperts:
             self._fit_weight_calibration(s_pos, rows, labels, weights)
         return {"calibration_people": len(people), "calibration_labelled": len(np.unique(rows)),
                 "calibration_negatives": len(s_neg), "calibration_hard_negatives": len(hard)}
-
-    def people_detail(self, people: PersonWindows) -> np.ndarray | None:
-        """``people.detail`` if those are the windows the term reads, else None (then
-        ``features`` and ``predict`` make them from the model windows)."""
-        large = self.window.scaled(self.term_detail_)
-        if people.detail is None or people.detail.shape[1:3] != (large.height, large.width):
-            return None
-        return people.detail
 
     def _fit_weight_calibration(self, s_pos: np.ndarray, rows: np.ndarray, labels: np.ndarray,
                                 weights: np.ndarray) -> None:

@@ -189,7 +189,7 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
     and orientation errors of ``model`` on held-out people and background images."""
     negs = sample_windows(negative_images, n_negatives, model.window,
                           np.random.default_rng(seed))
-    out_pos = model.predict(people.windows, detail=model.people_detail(people))
+    out_pos = model.predict(people.windows, detail=people.detail)
     curve = miss_rate_curve(out_pos.person_probability, model.person_probability(negs))
     result: dict[str, Any] = {
         "val_people": len(people), "val_negative_windows": n_negatives,

@@ -10,6 +10,7 @@ from frogcli.features.hog_maps import hog_map, orientation_channels
 from frogcli.models.patch_experts import (
     PatchExperts,
     PatchGeometry,
+    SampledMap,
     descriptors_at,
     gather_regions,
 )
@@ -108,6 +109,21 @@ def test_vectorised_responses_equal_the_reference() -> None:
     d = descriptors_at(regions, np.array([[g.window ** 2 // 2]]), g)[0, 0].reshape(3, 3, 6)
     np.testing.assert_array_equal(d[1, 1], fmap[y, x])
     np.testing.assert_array_equal(d[0, 2], fmap[y - 4, x + 4])
+
+
+@pytest.mark.parametrize("step", [1, 2, 3])
+def test_sampled_map_gathers_the_same_regions(step: int) -> None:
+    """Regions read from the phase copies equal the strided / clipped gathers, inside (odd
+    map sizes: padded copies) and past the border (the fallback), for the maps' own step."""
+    rng = np.random.default_rng(step)
+    g = PatchGeometry(cell=6, n_bins=4, patch_cells=3, window=5, step=step)
+    fmap = rng.random((71, 64, 4)).astype(np.float32)
+    sampled = SampledMap(fmap)
+    half = (g.region - 1) // 2 * step
+    inside = np.c_[rng.uniform(half, 63 - half, 30), rng.uniform(half, 70 - half, 30)]
+    anywhere = rng.uniform(-5, 75, (30, 2))
+    for pts in (inside, anywhere, inside):      # the third reuses the cached copies
+        np.testing.assert_array_equal(sampled.regions(pts, g), gather_regions(fmap, pts, g))
 
 
 def test_geometry_validation_and_unfitted_use() -> None:

@@ -34,12 +34,16 @@ def orientation_channels(gray: np.ndarray, n_bins: int = 9) -> np.ndarray:
     img = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img.astype(np.float32)
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=1)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=1)
-    mag, ang = cv2.cartToPolar(gx, gy)
-    pos = (ang % np.float32(np.pi)) * np.float32(n_bins / np.pi)  # in [0, n_bins)
+    mag, ang = cv2.cartToPolar(gx, gy)  # ang in [0, 2 pi]
+    # ang mod pi by subtraction (exact for ang in [pi, 2 pi], as fmod is; np.mod is slow)
+    half_turn = np.float32(np.pi)
+    np.subtract(ang, half_turn, out=ang, where=ang >= half_turn)
+    pos = ang * np.float32(n_bins / np.pi)  # in [0, n_bins]; n_bins wraps to bin 0 below
     low = np.floor(pos).astype(np.int32)
     frac = pos - low
-    low %= n_bins
-    high = (low + 1) % n_bins
+    low[low == n_bins] = 0  # ang == pi (integer % is slow)
+    high = low + 1
+    high[high == n_bins] = 0
     n_px = img.size
     flat = np.zeros((n_px, n_bins), np.float32)
     rows = np.arange(n_px)
@@ -76,4 +80,5 @@ def hog_map(gray: np.ndarray, cell: int = 4, n_bins: int = 9, clip: float = 0.4,
     energy = cv2.boxFilter(np.einsum("ijk,ijk->ij", cells, cells), -1, (2 * cell + 1, 2 * cell + 1),
                            normalize=True, borderType=cv2.BORDER_REFLECT)
     norm = np.sqrt(np.maximum(energy, 0.0) * n_bins) + np.float32(eps)
-    return np.minimum(cells / norm[..., None], np.float32(clip))
+    out = cells / norm[..., None]
+    return np.minimum(out, np.float32(clip), out=out)

@@ -100,6 +100,53 @@ def gather_regions(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry
     return fmap[ys[:, :, None], xs[:, None, :]]
 
 
+class SampledMap:
+    """A dense HOG map and its copies subsampled every ``step`` pixels (one per phase, built
+    on first use), for the many region gathers of one face: a region then reads contiguous
+    rows of one copy instead of a strided slice of the map. Same values as
+    :func:`gather_regions`, which it falls back to for regions that leave the map.
+
+    Parameters
+    ----------
+    fmap : (H, W, C) float32
+    """
+
+    def __init__(self, fmap: np.ndarray) -> None:
+        self.fmap = fmap
+        self._phases: dict[int, np.ndarray] = {}
+
+    def _phase_maps(self, step: int) -> np.ndarray:
+        """(step * step * Hs * Ws, C) rows: the copy of phase (py, px) holds
+        ``fmap[py::step, px::step]``, zero-padded to ``Hs = ceil(H / step)`` rows and
+        ``Ws`` columns (the padding is never read: in-bounds regions stay inside)."""
+        if step not in self._phases:
+            h, w, c = self.fmap.shape
+            hs, ws = -(-h // step), -(-w // step)
+            out = np.zeros((step, step, hs, ws, c), self.fmap.dtype)
+            for py in range(step):
+                for px in range(step):
+                    sub = self.fmap[py::step, px::step]
+                    out[py, px, :sub.shape[0], :sub.shape[1]] = sub
+            self._phases[step] = out.reshape(-1, c)
+        return self._phases[step]
+
+    def regions(self, points: np.ndarray, geometry: PatchGeometry) -> np.ndarray:
+        """:func:`gather_regions` of this map, ``(L, G, G, C)`` float32."""
+        h, w, c = self.fmap.shape
+        step, size = geometry.step, geometry.region
+        lo = np.rint(points).astype(np.int64) - (size - 1) // 2 * step
+        span = (size - 1) * step
+        if lo.min() < 0 or (lo[:, 0] + span).max() >= w or (lo[:, 1] + span).max() >= h:
+            return gather_regions(self.fmap, points, geometry)
+        flat = self._phase_maps(step)
+        hs, ws = -(-h // step), -(-w // step)
+        (px, x0), (py, y0) = (np.divmod(lo[:, k], step)[::-1] for k in (0, 1))
+        start = ((py * step + px) * hs + y0) * ws + x0
+        grid = np.arange(size)
+        rows = start[:, None, None] + grid[None, :, None] * ws + grid[None, None, :]
+        return np.take(flat, rows.ravel(), axis=0).reshape(len(points), size, size, c)
+
+
 def descriptors_at(regions: np.ndarray, positions: np.ndarray,
                    geometry: PatchGeometry) -> np.ndarray:
     """Descriptors at response-map positions of each region.

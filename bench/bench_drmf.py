@@ -6,10 +6,11 @@ Faces come from ``--faces`` (folders with ``.pts`` or list files), else from gen
 faces. The box is the tight landmark box (``--init gt-box``). Reported per face, on one core
 (``OMP_NUM_THREADS=1`` is set before numpy loads):
 
-- the stages of one DRMF fit (three views, then one after ``views.select_after``
-  iterations): warp + dense HOG once per face ("features"), patch-expert response maps
-  ("responses"), PCA projection + regression + update + score ("regression"), the RLMS
-  polish over all modes ("polish", ``rlms.polish_sigmas_px``), and the rest (initialisation);
+- the stages of one DRMF fit (the ``views.keep`` views nearest the box's estimated yaw, to
+  the end; see ``views``): warp + dense HOG once per face ("features"), region gathers +
+  patch-expert response maps ("responses"), PCA projection + regression ("regression"),
+  the RLMS polish over all modes ("polish", ``rlms.polish_sigmas_px``), and the rest (yaw
+  estimate, initialisation, updates, scores, combining the views);
 - the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
   interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
 - peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
@@ -36,7 +37,7 @@ import numpy as np
 from frogcli.io.images import read_image
 from frogcli.io.landmarks import landmark_box, load_face_set
 from frogcli.models import drmf as drmf_mod
-from frogcli.models.drmf import DRMF, compose
+from frogcli.models.drmf import DRMF
 from frogcli.synth.faces import render_face
 
 
@@ -53,39 +54,45 @@ def _faces(sources: list[str], n: int) -> list[tuple[np.ndarray, tuple]]:
 
 
 def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, float]) -> None:
-    """The DRMF fit of :meth:`DRMF.fit` with a clock around each stage (the same calls)."""
-    from frogcli.models.drmf import _FitState
-    from frogcli.models.patch_experts import gather_regions
+    """One :meth:`DRMF.fit` with a clock around each stage: the model's own methods wrapped
+    on this instance, so the bench times exactly what ``fit`` runs."""
+    inner = {"polish": False}
 
-    t0 = time.perf_counter()
-    frame = model.init_params(box, 0.0, 0)
-    states = [_FitState(v, v.initial(np.asarray(box, float), v.stage_bias.shape[1]))
-              for v in model.views_]
-    t1 = time.perf_counter()
-    fmap = model.features(gray, frame)
-    clock["other"] += t1 - t0
-    clock["features"] += time.perf_counter() - t1
-    select = model.config.views.select_after
-    for it in range(len(model.views_[0].stage_weights)):
-        for state in states:
+    def timed(name: str, fn):
+        def run(*args, **kwargs):
             t0 = time.perf_counter()
-            pts = model.pdm_.project(state.p)
-            experts = state.view.experts_at(it)
-            regions = gather_regions(fmap, pts, experts.geometry)
-            responses = experts.responses(regions)
-            t1 = time.perf_counter()
-            delta = state.view.update(responses, regions, it)
-            state.p = compose(state.p, delta, model.config.reference.face_size)
-            state.score = model._score_at(responses, pts, model.pdm_.project(state.p),
-                                          experts.geometry)
-            t2 = time.perf_counter()
-            clock["responses"] += t1 - t0
-            clock["regression"] += t2 - t1
-        if it + 1 == select and len(states) > 1:
-            states = [model.select_view(states)]
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                if name == "polish" or not inner["polish"]:  # polish counts its own maps
+                    clock[name] += time.perf_counter() - t0
+        return run
+
+    def responses(*args, **kwargs):
+        return timed("responses", maps)(*args, **kwargs)
+
+    def polish(*args, **kwargs):
+        inner["polish"] = True
+        try:
+            return timed("polish", polish_fn)(*args, **kwargs)
+        finally:
+            inner["polish"] = False
+
+    features, maps, polish_fn = model.features, model._maps, model.polish
+    updates = {id(v): v.update for v in model.views_}
+    model.features = timed("features", features)
+    model._maps = responses
+    model.polish = polish
+    for view in model.views_:
+        view.update = timed("regression", updates[id(view)])
     t0 = time.perf_counter()
-    model.polish(fmap, max(states, key=lambda s: s.score))
-    clock["polish"] += time.perf_counter() - t0
+    try:
+        model.fit(gray, box, "drmf")
+    finally:
+        clock["total"] += time.perf_counter() - t0
+        del model.features, model._maps, model.polish
+        for view in model.views_:
+            del view.update
 
 
 def _python_share(model: DRMF, faces: list) -> float:
@@ -120,11 +127,11 @@ def main() -> None:
         model.fit(gray, box)
     n = len(faces)
 
-    clock = dict.fromkeys(("features", "responses", "regression", "polish", "other"), 0.0)
-    t0 = time.perf_counter()
+    clock = dict.fromkeys(("features", "responses", "regression", "polish", "total"), 0.0)
     for gray, box in faces:
         _staged_fit(model, gray, box, clock)
-    staged = time.perf_counter() - t0
+    staged = clock.pop("total")
+    clock["other"] = staged - sum(clock.values())
 
     timings: dict[str, float] = {}
     for fitter in drmf_mod.FITTERS:
@@ -143,7 +150,8 @@ def main() -> None:
 
     share = _python_share(model, faces[: min(n, 30)])
     drmf_ms = timings["drmf"]
-    print(f"DRMF fit, {n} faces, {len(model.views_)} views x "
+    print(f"DRMF fit, {n} faces, {min(model.config.views.keep or 99, len(model.views_))} of "
+          f"{len(model.views_)} views x "
           f"{len(model.views_[0].stage_weights)} stages, one core:")
     for stage, seconds in clock.items():
         ms = seconds / n * 1e3

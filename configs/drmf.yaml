@@ -53,16 +53,21 @@ cascade:
   appearance_stages: 0
   fine_stages: 0
   fine_step: 1
-# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only one view goes on (0: all to the end, best score wins) and which (score: the best-scoring one; yaw: the one whose centre is nearest the yaw the best-scoring one estimates); initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters)
+# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only one view goes on (0: the kept views all go to the end) and which (score: the best-scoring one; yaw: the one whose centre is nearest the yaw the best-scoring one estimates); initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters); keep: views fitted per face, those nearest the yaw a ridge regressor (weight yaw_ridge) estimates from the canvas HOG pooled over yaw_pool_px squares (0: all); combine: best (the best-scoring fit) or average (the fits' parameters weighted by softmax(score / temperature))
 views:
   yaw_deg:
   - -30.0
   - 0.0
   - 30.0
   half_width_deg: 25.0
-  select_after: 2
+  select_after: 0
   select: score
   init: learnt
+  keep: 2
+  combine: average
+  temperature: 2.0
+  yaw_pool_px: 8
+  yaw_ridge: 0.1
 # RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2); kernel widths (px) and shape-prior weight (px^2) of RLMS iterations over all modes that polish a DRMF fit ([]: none)
 rlms:
   sigmas_px:

@@ -108,7 +108,9 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 3
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 4
+        assert h5["yaw/coef"].shape == model.yaw_coef_.shape
+    np.testing.assert_array_equal(back.yaw_coef_, model.yaw_coef_)
     with pytest.raises(Exception, match="exists"):
         model.save(path)
 
@@ -229,11 +231,100 @@ def test_yaw_selection_continues_the_view_nearest_the_best_scoring_estimate(tiny
     assert by_yaw.select_view(states) is states[1]
 
 
+def test_yaw_features_pool_normalise_and_batch() -> None:
+    from frogcli.models.drmf import yaw_features
+
+    fmap = np.zeros((17, 16, 2), np.float32)   # a 17th row past the last whole square is cut
+    fmap[:8, :8, 0] = 4.0                       # top-left square, bin 0
+    fmap[8:16, 8:16, 1] = 1.0                   # bottom-right square, bin 1
+    fmap[16] = 100.0
+    x = yaw_features(fmap, 8)
+    assert x.shape == (2 * 2 * 2,) and np.linalg.norm(x) == pytest.approx(1.0, abs=1e-6)
+    # sqrt of the square means (2 and 1), then L2
+    np.testing.assert_allclose(x, np.array([2, 0, 0, 0, 0, 0, 0, 1]) / np.sqrt(5), atol=1e-6)
+    np.testing.assert_allclose(yaw_features(np.stack([fmap, 2 * fmap]), 8),
+                               np.stack([x, x]), atol=1e-6)
+
+
+def test_views_are_kept_by_the_estimated_yaw(tiny) -> None:
+    model, test, _ = tiny
+    assert model.config.views.keep == 2 and model.yaw_coef_ is not None
+    fmap = model.features(read_image(test[0].image_path, gray=True),
+                          model.init_params(landmark_box(test[0].points), 0.0, 0))
+    probe = DRMF(model.config)
+    probe.pdm_, probe.views_ = model.pdm_, model.views_
+    probe.yaw_coef_ = np.zeros_like(model.yaw_coef_)
+    names = {}
+    for yaw_deg in (-40.0, -10.0, 10.0, 40.0):
+        probe.yaw_intercept_ = np.radians(yaw_deg)
+        assert probe.estimate_yaw(fmap) == pytest.approx(np.radians(yaw_deg))
+        names[yaw_deg] = [v.name for v in probe.kept_views(fmap)]
+    assert names == {-40.0: ["left", "frontal"], -10.0: ["left", "frontal"],
+                     10.0: ["frontal", "right"], 40.0: ["frontal", "right"]}
+    probe.yaw_coef_ = None     # no regressor (an older model): every view
+    assert len(probe.kept_views(fmap)) == 3 and np.isnan(probe.estimate_yaw(fmap))
+
+
+def test_the_trained_yaw_regressor_tells_left_from_right(tiny) -> None:
+    """On held-out generated faces turned by more than 15 deg, the estimate has the sign of
+    the true yaw (of the faces' PDM fit, as in training)."""
+    model, test, _ = tiny
+    signs = []
+    for rec in test:
+        p = model.pdm_.fit(np.asarray(rec.points), reg=1e-5, yaw_starts=(-0.6, 0.0, 0.6))
+        if abs(np.degrees(p[2])) > 15:
+            fmap = model.features(read_image(rec.image_path, gray=True),
+                                  model.init_params(landmark_box(rec.points), 0.0, 0))
+            signs.append(np.sign(model.estimate_yaw(fmap)) == np.sign(p[2]))
+    assert len(signs) >= 3 and np.mean(signs) >= 0.75
+
+
+def test_combine_averages_parameters_by_score(tiny) -> None:
+    from frogcli.models.drmf import _FitState
+
+    model, _, _ = tiny
+    a, b = (_FitState(v, np.full(16, float(k))) for k, v in enumerate(model.views_[:2]))
+    a.score, b.score = 10.0, 10.0 + 2.0 * np.log(3.0)   # softmax at temperature 2: 1/4, 3/4
+    both = model.combine([a, b])
+    assert both.view is b.view and not np.isfinite(both.score)
+    np.testing.assert_allclose(both.p, np.full(16, 0.75))
+    best = DRMF(dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, combine="best")))
+    assert best.combine([a, b]) is b and model.combine([a]) is a
+
+
+def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) -> None:
+    model, test, _ = tiny
+    art = model.to_artefact()
+    art.format_version = 3
+    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith("yaw/")}
+    old = tmp_path / "v3.h5"
+    write_artefact(old, art)
+    v3 = DRMF.load(old)
+    assert v3.yaw_coef_ is None
+    assert (v3.config.views.keep, v3.config.views.combine) == (0, "best")
+    image = read_image(test[0].image_path, gray=True)
+    result = v3.fit(image, landmark_box(test[0].points))
+    assert np.isfinite(result.points).all() and np.isfinite(result.score)
+    # a version-4 file without its regressor is incomplete
+    art.format_version = 4
+    broken = tmp_path / "v4.h5"
+    write_artefact(broken, art)
+    with pytest.raises(ArtefactError, match="incomplete"):
+        DRMF.load(broken)
+
+
 def test_bad_cascade_settings_are_config_errors() -> None:
     with pytest.raises(ConfigError, match="fine_stages"):
         load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=4"])
     with pytest.raises(ConfigError, match="fine_step"):
         load_config(DRMFConfig, "drmf", None, ["cascade.fine_step=4"])
+    with pytest.raises(ConfigError, match="temperature"):
+        load_config(DRMFConfig, "drmf", None, ["views.temperature=0"])
+    with pytest.raises(ConfigError, match="yaw_pool_px"):
+        load_config(DRMFConfig, "drmf", None, ["views.yaw_pool_px=200"])
+    with pytest.raises(ConfigError, match="not one of"):
+        load_config(DRMFConfig, "drmf", None, ["views.combine=median"])
 
 
 def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:

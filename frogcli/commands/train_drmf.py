@@ -91,6 +91,10 @@ def register(app: typer.Typer) -> None:
             rows.append((f"view {name}", f"{view['n_samples']} samples, RMSE "
                          f"{first['rmse_before_px']:.2f} -> {last['rmse_after_px']:.2f} px "
                          "(reference face, training)"))
+        yaw = metrics["yaw_regressor"]
+        rows.append(("yaw regressor", f"{yaw['n_samples']} samples, mean error "
+                     f"{yaw['train_mae_deg']:.1f} deg (training; chooses "
+                     f"{model.config.views.keep or 'all'} views per face)"))
         rows.append(("detector", "stored" if model.detector is not None else "none"))
         if val_list is not None:
             rows.append(("held out", f"{len(held)} faces listed in {val_list}"))

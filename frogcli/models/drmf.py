@@ -15,8 +15,13 @@ regularised Gauss-Newton step of the PDM. The DRMF update ``[ds/s, drx, dry, drz
 dq]`` is composed exactly (``s``, ``rz``, ``t`` are a 2-D similarity on top of the rest, see
 :mod:`frogcli.models.pdm`). All views run the first ``views.select_after`` iterations; then
 one goes on: the best-scoring one, or the one whose yaw centre is nearest the yaw the
-best-scoring fit estimates (``views.select``). The 16-parameter result can be polished by a
-few RLMS iterations over all modes (``rlms.polish_sigmas_px``).
+best-scoring fit estimates (``views.select``). Which views run at all is chosen from the box:
+a ridge regressor from the pooled HOG of the canvas estimates the face's yaw, and the
+``views.keep`` views whose centres are nearest it are fitted. The fits that reach the end
+are combined (``views.combine``): the best-scoring one, or the average of their parameters
+(the views share the PDM) weighted by the softmax of score / ``views.temperature``. The
+16-parameter result can be polished by a few RLMS iterations over all modes
+(``rlms.polish_sigmas_px``).
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
 scale at the reference size, applied to the canvas frame as a detector's box error would be,
@@ -52,15 +57,17 @@ from frogcli.io.artefacts import (
 from frogcli.models.patch_experts import (
     PatchExperts,
     PatchGeometry,
+    SampledMap,
     descriptors_at,
     gather_regions,
 )
 from frogcli.models.pdm import N_RIGID, PDM, mirror_points
 
 FORMAT = "drmf"
-FORMAT_VERSION = 3  # 2: per-stage appearance inputs (version 1 files read as response-only);
+FORMAT_VERSION = 4  # 2: per-stage appearance inputs (version 1 files read as response-only);
 # 3: learnt initial parameters per view (older files start from the mean placed in the box)
-# and fine stages (maps at a finer step, their own response dictionary)
+# and fine stages (maps at a finer step, their own response dictionary); 4: the yaw
+# regressor that chooses the views to fit (older files fit every view, the best score wins)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
 DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
@@ -143,17 +150,28 @@ class CascadeConfig:
 @dataclass(frozen=True)
 class ViewsConfig:
     """Views by yaw: centres (degrees), the half width of each view's training range, after
-    how many iterations only one view goes on (0: all views to the end, the best score wins)
-    and which (``"score"``: the best-scoring one; ``"yaw"``: the one whose centre is nearest
-    the yaw the best-scoring one estimates); the initial shape (``"box"``: the view's mean
-    placed in the box; ``"learnt"``: the least-squares map from the box's aspect ratio to the
-    view's training parameters)."""
+    how many iterations only one view goes on (0: the kept views all go to the end) and which
+    (``"score"``: the best-scoring one; ``"yaw"``: the one whose centre is nearest the yaw the
+    best-scoring one estimates); the initial shape (``"box"``: the view's mean placed in the
+    box; ``"learnt"``: the least-squares map from the box's aspect ratio to the view's
+    training parameters).
+
+    ``keep``: views fitted per face, those whose centres are nearest the yaw that a ridge
+    regressor (weight ``yaw_ridge``) estimates from the canvas HOG pooled over
+    ``yaw_pool_px`` squares (0: all views). ``combine``: what the fits that reach the end
+    give (``"best"``: the best-scoring fit; ``"average"``: their parameters weighted by the
+    softmax of score / ``temperature``)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
-    select_after: int = 2
+    select_after: int = 0
     select: Literal["score", "yaw"] = "score"
     init: Literal["box", "learnt"] = "learnt"
+    keep: int = 2
+    combine: Literal["best", "average"] = "average"
+    temperature: float = 2.0
+    yaw_pool_px: int = 8
+    yaw_ridge: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -205,6 +223,13 @@ class DRMFConfig:
                               "dictionary.appearance_components >= 1")
         if not 0 < self.pdm.variance <= 1 or not 0 < self.dictionary.variance <= 1:
             raise ConfigError("pdm.variance and dictionary.variance must be in (0, 1]")
+        v = self.views
+        if v.keep < 0 or v.select_after < 0 or v.temperature <= 0 or v.yaw_ridge <= 0:
+            raise ConfigError("views: keep and select_after must be >= 0, temperature and "
+                              "yaw_ridge > 0")
+        if not 1 <= v.yaw_pool_px <= self.reference.canvas // 2:
+            raise ConfigError(f"views.yaw_pool_px {v.yaw_pool_px}: expected 1 .. "
+                              f"{self.reference.canvas // 2} (half the canvas)")
 
 
 def geometry_of(config: DRMFConfig, fine: bool = False) -> PatchGeometry:
@@ -212,6 +237,31 @@ def geometry_of(config: DRMFConfig, fine: bool = False) -> PatchGeometry:
     e = config.experts
     return PatchGeometry(cell=e.cell, n_bins=e.n_bins, patch_cells=e.patch_cells,
                          window=e.window, step=config.cascade.fine_step if fine else e.step)
+
+
+def yaw_features(fmap: np.ndarray, pool: int) -> np.ndarray:
+    """What the yaw regressor reads of a canvas HOG map: the map averaged over ``pool`` ×
+    ``pool`` squares (cropped to a multiple of ``pool``), square-rooted and L2-normalised.
+
+    Parameters
+    ----------
+    fmap : (H, W, C) or (N, H, W, C) float
+    pool : int
+
+    Returns
+    -------
+    (D,) or (N, D) float64, ``D = (H // pool) * (W // pool) * C``
+    """
+    fmap = np.asarray(fmap, np.float32)
+    if fmap.ndim == 4:
+        return np.stack([yaw_features(f, pool) for f in fmap])
+    h, w = fmap.shape[:2]
+    ny, nx = h // pool, w // pool
+    # square means by OpenCV's area resampling (an integer factor: exact box means)
+    x = cv2.resize(np.ascontiguousarray(fmap[:ny * pool, :nx * pool]), (nx, ny),
+                   interpolation=cv2.INTER_AREA).reshape(ny * nx * fmap.shape[2])
+    x = np.sqrt(np.maximum(x.astype(np.float64), 0.0))
+    return x / (np.linalg.norm(x) + 1e-6)
 
 
 def box_features(box: Sequence[float]) -> np.ndarray:
@@ -250,7 +300,8 @@ class FitResult:
     score : float
         Sum over the landmarks of the patch experts' probability at the fitted points.
     view : str
-        ``"left"``, ``"frontal"`` or ``"right"``.
+        ``"left"``, ``"frontal"`` or ``"right"``: the best-scoring view (whose experts
+        scored an average of several views' fits).
     n_iter : int
         Iterations (cascade stages for DRMF).
     """
@@ -426,6 +477,10 @@ class DRMF:
     pdm_ : PDM
     views_ : list of ViewModel
         In the order left, frontal, right.
+    yaw_coef_ : (D,) float64 or None
+        Ridge regressor from :func:`yaw_features` of the box's canvas to the face's yaw
+        (radians), with ``yaw_intercept_``; None in models before format 4 (every view is
+        fitted).
     detector : FaceDetector or None
         Maps OpenCV detections to tight landmark boxes (None when trained without).
     provenance_, metrics_ : dict
@@ -434,6 +489,8 @@ class DRMF:
     def __init__(self, config: DRMFConfig | None = None) -> None:
         self.config = config or DRMFConfig()
         self.detector: Any = None
+        self.yaw_coef_: np.ndarray | None = None
+        self.yaw_intercept_ = 0.0
         self.provenance_: dict[str, Any] = {}
         self.metrics_: dict[str, Any] = {}
 
@@ -554,9 +611,10 @@ class DRMF:
         Returns
         -------
         FitResult
-            The view chosen after ``views.select_after`` iterations (see
-            :meth:`select_view`; with 0, the best score of all views at the end);
-            ``"mean-shape"``: the frontal view.
+            The fits of the views kept for the box (:meth:`kept_views`) combined at the end
+            (:meth:`combine`; ``view`` is the best-scoring one), or the view chosen after
+            ``views.select_after`` iterations (:meth:`select_view`); ``"mean-shape"``: the
+            frontal view.
         """
         self._check()
         if fitter not in FITTERS:
@@ -572,27 +630,63 @@ class DRMF:
             regions = gather_regions(fmap, self.pdm_.project(p), self.geometry)
             score = float(view.experts.centre_response(regions).sum())
             return self._result(p, frame, score, view.name, 0)
+        views = self.kept_views(fmap)
+        maps = SampledMap(fmap)
         if fitter == "drmf":
-            states = [_FitState(v, v.initial(box, v.stage_bias.shape[1])) for v in self.views_]
-            n_iter = len(self.views_[0].stage_weights)
+            states = [_FitState(v, v.initial(box, v.stage_bias.shape[1])) for v in views]
+            n_iter = len(views[0].stage_weights)
             step = self._drmf_step
         else:
             states = [_FitState(v, v.initial(box, N_RIGID + self.pdm_.n_modes))
-                      for v in self.views_]
+                      for v in views]
             n_iter = len(self.config.rlms.sigmas_px)
             step = self._rlms_iteration
         select = self.config.views.select_after
         for it in range(n_iter):
             for state in states:
-                step(fmap, state, it)
+                step(maps, state, it)
             if it + 1 == select and len(states) > 1:
                 states = [self.select_view(states)]
-        best = max(states, key=lambda s: s.score)
+        best = self.combine(states)
         if fitter == "drmf":
-            n_iter += self.polish(fmap, best)
+            n_iter += self.polish(maps, best)
+        if not np.isfinite(best.score):  # an average that no polish has scored
+            responses, pts, _ = self._maps(maps, best, best.view.experts)
+            best.score = self._score_at(responses, pts, pts, best.view.experts.geometry)
         return self._result(best.p, frame, best.score, best.view.name, n_iter)
 
-    def polish(self, fmap: np.ndarray, state: _FitState) -> int:
+    def estimate_yaw(self, fmap: np.ndarray) -> float:
+        """The face's yaw (radians) estimated from the HOG map of its box's canvas (see
+        ``yaw_coef_``); NaN for a model without the regressor."""
+        if self.yaw_coef_ is None:
+            return float("nan")
+        x = yaw_features(fmap, self.config.views.yaw_pool_px)
+        return float(x @ self.yaw_coef_ + self.yaw_intercept_)
+
+    def kept_views(self, fmap: np.ndarray) -> list[ViewModel]:
+        """The views fitted to the face of this canvas HOG map: the ``views.keep`` whose
+        centres are nearest :meth:`estimate_yaw`, in model order (all of them with keep 0,
+        at least as many as views, or no regressor)."""
+        keep = self.config.views.keep
+        if not keep or keep >= len(self.views_) or self.yaw_coef_ is None:
+            return list(self.views_)
+        yaw = self.estimate_yaw(fmap)
+        order = np.argsort([abs(v.yaw - yaw) for v in self.views_], kind="stable")
+        return [self.views_[i] for i in sorted(order[:keep])]
+
+    def combine(self, states: list[_FitState]) -> _FitState:
+        """What the fits that reached the end give (``views.combine``): the best-scoring one,
+        or a new state whose parameters are theirs weighted by softmax(score / temperature),
+        on the best one's view (the views share the PDM), not scored yet (score -inf)."""
+        best = max(states, key=lambda s: s.score)
+        if self.config.views.combine == "best" or len(states) == 1:
+            return best
+        scores = np.array([s.score for s in states])
+        w = np.exp((scores - scores.max()) / self.config.views.temperature)
+        p = np.tensordot(w / w.sum(), np.stack([s.p for s in states]), axes=1)
+        return _FitState(best.view, p)
+
+    def polish(self, maps: SampledMap, state: _FitState) -> int:
         """Polish a DRMF fit in place by ``rlms.polish_sigmas_px`` RLMS iterations over all
         modes (on the fine stages' maps if the view has them); returns their number."""
         rlms = self.config.rlms
@@ -601,7 +695,7 @@ class DRMF:
                                                         - len(state.p))])
             experts = state.view.fine_experts or state.view.experts
             for sigma in rlms.polish_sigmas_px:
-                self._rlms_step(fmap, state, sigma, rlms.polish_reg, experts)
+                self._rlms_step(maps, state, sigma, rlms.polish_reg, experts)
         return len(rlms.polish_sigmas_px)
 
     def select_view(self, states: list[_FitState]) -> _FitState:
@@ -619,27 +713,27 @@ class DRMF:
         return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
-    def _maps(self, fmap: np.ndarray, state: _FitState, experts: PatchExperts
+    def _maps(self, maps: SampledMap, state: _FitState, experts: PatchExperts
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         pts = self.pdm_.project(state.p)
-        regions = gather_regions(fmap, pts, experts.geometry)
+        regions = maps.regions(pts, experts.geometry)
         return experts.responses(regions), pts, regions
 
-    def _drmf_step(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
+    def _drmf_step(self, maps: SampledMap, state: _FitState, it: int) -> None:
         experts = state.view.experts_at(it)
-        responses, pts, regions = self._maps(fmap, state, experts)
+        responses, pts, regions = self._maps(maps, state, experts)
         delta = state.view.update(responses, regions, it)
         state.p = compose(state.p, delta, self.config.reference.face_size)
         state.score = self._score_at(responses, pts, self.pdm_.project(state.p),
                                      experts.geometry)
 
-    def _rlms_iteration(self, fmap: np.ndarray, state: _FitState, it: int) -> None:
+    def _rlms_iteration(self, maps: SampledMap, state: _FitState, it: int) -> None:
         rlms = self.config.rlms
-        self._rlms_step(fmap, state, rlms.sigmas_px[it], rlms.reg, state.view.experts)
+        self._rlms_step(maps, state, rlms.sigmas_px[it], rlms.reg, state.view.experts)
 
-    def _rlms_step(self, fmap: np.ndarray, state: _FitState, sigma: float, reg: float,
+    def _rlms_step(self, maps: SampledMap, state: _FitState, sigma: float, reg: float,
                    experts: PatchExperts) -> None:
-        responses, pts, _ = self._maps(fmap, state, experts)
+        responses, pts, _ = self._maps(maps, state, experts)
         grid = np.rint(pts)[:, None, :] + experts.geometry.offsets()[None]    # (L, W*W, 2)
         d2 = np.square(grid - pts[:, None, :]).sum(axis=2)
         w = responses.reshape(len(pts), -1) * np.exp(-d2 / (2.0 * sigma ** 2))
@@ -693,6 +787,11 @@ class DRMF:
             arrays[pre + "pca_fine/components"] = view.fine_pca_components
             arrays[pre + "pca_fine/n_components"] = view.fine_n_components
             units[pre + "init"] = "canvas parameters per [1, log(box w / h)]"
+        if self.yaw_coef_ is not None:
+            arrays["yaw/coef"] = self.yaw_coef_
+            arrays["yaw/intercept"] = np.array(self.yaw_intercept_)
+            units["yaw/coef"] = "rad per unit of the normalised pooled canvas HOG"
+            units["yaw/intercept"] = "rad"
         if self.detector is not None:
             for key, value in self.detector.to_arrays().items():
                 arrays[f"detector/{key}"] = value
@@ -725,6 +824,9 @@ class DRMF:
                 config = dataclasses.replace(
                     config, views=dataclasses.replace(config.views, init="box", select="score"),
                     rlms=dataclasses.replace(config.rlms, polish_sigmas_px=()))
+            if art.format_version < 4:  # every view fitted, the best score wins
+                config = dataclasses.replace(config, views=dataclasses.replace(
+                    config.views, keep=0, combine="best"))
             model = cls(config)
             a = art.arrays
             model.pdm_ = PDM.from_arrays(a, "pdm/")
@@ -772,6 +874,12 @@ class DRMF:
                 model.views_.append(view)
             if not model.views_:
                 raise KeyError("views")
+            if art.format_version >= 4:
+                model.yaw_coef_ = np.asarray(a["yaw/coef"], np.float64)
+                model.yaw_intercept_ = float(a["yaw/intercept"])
+                side = config.reference.canvas // config.views.yaw_pool_px
+                if model.yaw_coef_.shape != (side * side * geometry.n_bins,):
+                    raise ValueError("yaw/coef does not match the canvas and yaw_pool_px")
             det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
             if det:
                 from frogcli.pipelines.face_detect import FaceDetector
@@ -882,8 +990,9 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
         yaws[j] = s.p_full[2]
         report("shape parameters", j + 1, len(samples))
 
-    views = []
     metrics: dict[str, Any] = {"pdm_modes": model.pdm_.n_modes, "views": {}}
+    metrics["yaw_regressor"] = _fit_yaw_regressor(model, samples, images, yaws, report)
+    views = []
     half = np.radians(config.views.half_width_deg)
     for name, yaw_deg in zip(VIEW_NAMES, config.views.yaw_deg, strict=True):
         yaw = np.radians(yaw_deg)
@@ -913,6 +1022,28 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
         "data_terms": "300-W annotations of LFPW / HELEN / AFW: research use only",
     }
     return model
+
+
+def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
+                       yaws: np.ndarray, report: StageCallback) -> dict[str, float]:
+    """Fit ``model.yaw_coef_``: ridge from the pooled canvas HOG of each sample's tight box to
+    the yaw of its PDM fit. Returns its in-sample mean absolute error (degrees)."""
+    from sklearn.linear_model import Ridge
+
+    from frogcli.io.landmarks import landmark_box
+
+    pool = model.config.views.yaw_pool_px
+    rows = []
+    for j, s in enumerate(samples):
+        frame = model.init_params(landmark_box(s.points), 0.0, 0)
+        rows.append(yaw_features(model.features(images[s.image], frame, s.flip_width), pool))
+        report("yaw regressor", j + 1, len(samples))
+    x = np.stack(rows)
+    ridge = Ridge(alpha=model.config.views.yaw_ridge).fit(x, yaws)
+    model.yaw_coef_ = np.asarray(ridge.coef_, np.float64)
+    model.yaw_intercept_ = float(ridge.intercept_)
+    error = np.degrees(np.abs(x @ model.yaw_coef_ + model.yaw_intercept_ - yaws))
+    return {"train_mae_deg": round(float(error.mean()), 2), "n_samples": len(samples)}
 
 
 def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],

@@ -40,7 +40,8 @@ train:
   orientation_detail: 2       # the head blocks read the input window at 2x the model size (1: the 48x96 window)
   orientation_classes: 8      # 8 sectors of 45 deg (a diagonal's probability split on both experts) | 4
   orientation_map: chi2       # linear on the features | on their additive chi2 map
-  orientation_C: 0.5
+  orientation_map_steps: 3    # frequencies of the chi2 map (output 2 * steps - 1 times the dims)
+  orientation_C: 0.3
   orientation_temperature_folds: 3  # temperature of the term's posteriors, fitted by 3 folds (by person) for the pdf's likelihood (< 2: none)
   orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
   shift_copies: 1             # shift augmentation: extra copies of every person ...

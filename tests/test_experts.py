@@ -3,6 +3,7 @@ artefact round trip, metrics."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
@@ -256,11 +257,26 @@ def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> 
     raw = 1980 + 3960 + HeadHog().n_features + 48
     assert loaded.orientation_signed_ and loaded.term_head_ and loaded.term_map_ == "chi2"
     assert loaded.term_detail_ == tiny_model.term_detail_ == 2
-    assert loaded.term_coef_.shape == (8, 3 * raw) and loaded.term_dims_ == raw
+    assert loaded.term_map_steps_ == tiny_model.term_map_steps_ == 3
+    assert loaded.term_coef_.shape == (8, 5 * raw) and loaded.term_dims_ == raw
     np.testing.assert_array_equal(loaded.orient_split_, split_diagonals(8))
     with h5py.File(path) as h5:
         assert h5.attrs["frog_format"] == "orientation-experts"
         assert h5.attrs["window_person_fraction"] == 0.75
+
+
+def _saved_as_version(model: OrientationExperts, path: Path, version: int,
+                      attrs: tuple[str, ...], arrays: tuple[str, ...] = ()) -> OrientationExperts:
+    """``model`` written as an older format would have it (without ``attrs`` / ``arrays``),
+    then loaded."""
+    model.save(path)
+    with h5py.File(path, "r+") as h5:
+        for key in arrays:
+            del h5[key]
+        for key in attrs:
+            del h5.attrs[key]
+        h5.attrs["frog_format_version"] = version
+    return OrientationExperts.load(path)
 
 
 def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
@@ -271,15 +287,10 @@ def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
         calibration=CalibrationSection(random_negatives=400))
     model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
                                            person_windows(12, 2), clutter_images(3, 3))
-    path = tmp_path / "v1.h5"
-    model.save(path)
-    with h5py.File(path, "r+") as h5:
-        del h5["calibration/orient_split"]
-        for key in ("orientation_head", "orientation_colour_weight", "orientation_map",
-                    "orientation_detail"):
-            del h5.attrs[key]
-        h5.attrs["frog_format_version"] = 1
-    loaded = OrientationExperts.load(path)
+    loaded = _saved_as_version(
+        model, tmp_path / "v1.h5", 1, ("orientation_head", "orientation_colour_weight",
+                                       "orientation_map", "orientation_detail",
+                                       "orientation_map_steps"), ("calibration/orient_split",))
     assert loaded.term_map_ == "linear" and not loaded.term_head_
     windows = person_windows(3, 9).windows
     np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
@@ -289,18 +300,27 @@ def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
 def test_format_2_artefact_reads_the_head_from_the_model_window(
         tiny_model: OrientationExperts, tmp_path: Path) -> None:
     """A v2 file (no orientation_detail) reads the head blocks from the 48×96 window."""
-    path = tmp_path / "v2.h5"
-    tiny_model.save(path)
-    with h5py.File(path, "r+") as h5:
-        del h5.attrs["orientation_detail"]
-        h5.attrs["frog_format_version"] = 2
-    loaded = OrientationExperts.load(path)
+    loaded = _saved_as_version(tiny_model, tmp_path / "v2.h5", 2, ("orientation_detail",))
     assert loaded.term_detail_ == 1
     windows = person_windows(3, 9).windows
     assert loaded.detail_windows(windows) is None
     raw = loaded.features(windows)
     assert raw.shape[1] == loaded.term_dims_
     assert np.all(np.isclose(loaded.orientation_pdf(windows).sum(axis=1), 1.0))
+
+
+def test_format_3_artefact_maps_with_two_steps(tmp_path: Path) -> None:
+    """A v3 file (no orientation_map_steps) maps the term's features with two frequencies."""
+    config = dataclasses.replace(TINY, train=dataclasses.replace(
+        TINY.train, orientation_map_steps=2, orientation_head=False))
+    model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
+                                           person_windows(12, 2), clutter_images(3, 3))
+    assert model.term_coef_.shape[1] == 3 * model.term_dims_
+    loaded = _saved_as_version(model, tmp_path / "v3.h5", 3, ("orientation_map_steps",))
+    assert loaded.term_map_steps_ == 2 and loaded.term_dims_ == model.term_dims_
+    windows = person_windows(3, 9).windows
+    np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
+                               atol=1e-12)
 
 
 def test_orientation_term_reads_the_source_window_at_twice_the_size(

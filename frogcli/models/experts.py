@@ -51,7 +51,7 @@ from frogcli.io.artefacts import (
 from frogcli.io.peds import PersonWindows
 
 EXPERTS_FORMAT = "orientation-experts"
-EXPERTS_FORMAT_VERSION = 3
+EXPERTS_FORMAT_VERSION = 4  # 4: orientation_map_steps (older files: 2)
 #: File name of the shipped default model in the package's resources/models/.
 DEFAULT_FILE = "experts-default.h5"
 EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
@@ -127,7 +127,11 @@ class TrainSection:
         experts' weights (a diagonal's half to each neighbour).
     orientation_map : {"linear", "chi2"}
         The term is linear on the features, or on their explicit additive-χ² map
-        (three times the dims; the histogram kernel of HOG, still a linear model).
+        (``2 * orientation_map_steps - 1`` times the dims; the histogram kernel of HOG,
+        still a linear model).
+    orientation_map_steps : int
+        Frequencies the χ² map samples (2: three times the dims; 3, five times, a closer
+        kernel: 5-fold CV by person on VIPeR, with C 0.5 -> 0.3, MAE 17.6° -> 17.3°).
     orientation_C : float
         Its inverse regularisation.
     orientation_temperature_folds : int
@@ -162,7 +166,8 @@ class TrainSection:
     orientation_detail: int = 2
     orientation_classes: int = 8
     orientation_map: Literal["linear", "chi2"] = "chi2"
-    orientation_C: float = 0.5
+    orientation_map_steps: int = 3
+    orientation_C: float = 0.3
     orientation_with_calib: bool = True
     orientation_temperature_folds: int = 3
     shift_copies: int = 1
@@ -182,6 +187,9 @@ class TrainSection:
         if self.orientation_map not in ("linear", "chi2"):
             raise ConfigError(f"train.orientation_map {self.orientation_map!r}: expected "
                               "linear or chi2")
+        if not 1 <= self.orientation_map_steps <= 5:
+            raise ConfigError(f"train.orientation_map_steps {self.orientation_map_steps}: "
+                              "expected 1..5")
 
 
 @dataclass(frozen=True)
@@ -339,6 +347,8 @@ class OrientationExperts:
         Temperature of the term's posteriors (fitted by ``_fit_temperature``; with
         ``calibration.weights = term`` it is ``orient_coef_``'s diagonal).
     term_map_ : {"linear", "chi2"}
+    term_map_steps_ : int
+        Frequencies of the χ² map (``2 * steps - 1`` output blocks per feature).
     person_coef_, person_intercept_ : (n_svm_,) float, float
         Platt scaling of the SVM scores to P(person).
     orient_rows_ : (K,) int
@@ -365,6 +375,7 @@ class OrientationExperts:
         self.term_detail_ = 1
         self.term_temperature_ = 1.0
         self.term_map_ = "linear"
+        self.term_map_steps_ = 2
         self.orient_split_ = np.eye(4)
 
     # ----------------------------------------------------------------- features and scores
@@ -423,7 +434,9 @@ class OrientationExperts:
         return self._orientation_features().compute(model_windows, hog, detail)
 
     def _term_input(self, features: np.ndarray) -> np.ndarray:
-        return additive_chi2_map(features) if self.term_map_ == "chi2" else features
+        if self.term_map_ != "chi2":
+            return features
+        return additive_chi2_map(features, self.term_map_steps_)
 
     def svm_scores(self, features: np.ndarray) -> np.ndarray:
         """Raw scores ``(N, M [+ K])`` of model features ``(N, D [+ D'])``: the SVM rows on
@@ -444,7 +457,7 @@ class OrientationExperts:
         if self.term_coef_ is None:
             return 0
         mapped = self.term_coef_.shape[1]
-        return mapped // 3 if self.term_map_ == "chi2" else mapped
+        return mapped // (2 * self.term_map_steps_ - 1) if self.term_map_ == "chi2" else mapped
 
     def _person(self, scores: np.ndarray) -> np.ndarray:
         logit = scores[:, :self.n_svm_] @ self.person_coef_ + self.person_intercept_
@@ -656,6 +669,7 @@ class OrientationExperts:
         self.term_colour_weight_ = float(tr.orientation_colour_weight)
         self.term_detail_ = int(tr.orientation_detail) if self.term_head_ else 1
         self.term_map_ = tr.orientation_map
+        self.term_map_steps_ = int(tr.orientation_map_steps)
         self._term_features = None
         kept = np.unique(rows)
         labelled = people.subset(kept)
@@ -773,7 +787,8 @@ class OrientationExperts:
                  "orientation_head": bool(self.term_head_),
                  "orientation_colour_weight": float(self.term_colour_weight_),
                  "orientation_detail": int(self.term_detail_),
-                 "orientation_map": self.term_map_}
+                 "orientation_map": self.term_map_,
+                 "orientation_map_steps": int(self.term_map_steps_)}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
                         provenance=provenance or {},
@@ -823,6 +838,7 @@ class OrientationExperts:
                 model.term_colour_weight_ = float(a.get("orientation_colour_weight", 5.0))
                 model.term_map_ = str(a.get("orientation_map", "linear"))
                 model.term_detail_ = int(a.get("orientation_detail", 1))
+                model.term_map_steps_ = int(a.get("orientation_map_steps", 2))
         except (KeyError, ConfigError) as exc:
             raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
                                 f"({exc}): {_FIX}") from None

@@ -386,7 +386,8 @@ def test_load_rejects_other_format(tmp_path: Path) -> None:
 def test_default_model_ships_and_loads() -> None:
     model = OrientationExperts.load("default")
     assert model.coef_.shape == (5, 1980)
-    assert model.term_head_ and model.term_coef_.shape == (8, 3 * model.term_dims_)
+    assert model.term_head_ and model.term_map_steps_ == 3
+    assert model.term_coef_.shape == (8, 5 * model.term_dims_)
     assert model.provenance_["fit_viper"] > 0
 
 

@@ -32,7 +32,7 @@ dictionary:
   appearance_components: 16
 # regression cascade: stages, non-rigid modes regressed (6 rigid + n_nonrigid parameters), ridge or svr, ridge ridge weights to choose from on held-out images (relative to the mean eigenvalue), svr C and epsilon (in units of each output's sd); Algorithm 1: perturbations per face (translation px, rotation deg, relative scale at the reference size, non-rigid sd in units of each mode's sd), RMSE (reference px) below which a sample has converged and is replaced, cap on samples per view; the last appearance_stages stages (all if fewer) also regress from the PCA-projected HOG descriptors at the current points (still linear); the last fine_stages stages (fewer than n_stages) read maps fine_step px apart (same window: a smaller search range) through their own response dictionary (coarse to fine)
 cascade:
-  n_stages: 4
+  n_stages: 5
   n_nonrigid: 10
   regressor: ridge
   alphas:

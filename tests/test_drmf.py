@@ -316,7 +316,7 @@ def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) 
 
 def test_bad_cascade_settings_are_config_errors() -> None:
     with pytest.raises(ConfigError, match="fine_stages"):
-        load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=4"])
+        load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=5"])
     with pytest.raises(ConfigError, match="fine_step"):
         load_config(DRMFConfig, "drmf", None, ["cascade.fine_step=4"])
     with pytest.raises(ConfigError, match="temperature"):

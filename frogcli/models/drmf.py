@@ -129,7 +129,7 @@ class CascadeConfig:
     dictionary of their own: coarse to fine.
     """
 
-    n_stages: int = 4
+    n_stages: int = 5
     n_nonrigid: int = 10
     regressor: Literal["ridge", "svr"] = "ridge"
     alphas: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)

@@ -27,6 +27,30 @@ def test_orientation_channels_put_an_edge_in_its_bin() -> None:
     np.testing.assert_allclose(ch.sum(axis=2)[:, 16], 200 / 255, rtol=1e-5)
 
 
+def test_orientation_channels_equal_the_modulo_reference() -> None:
+    """Bins and weights as ``(angle mod pi) * n_bins / pi`` gives them, to the bit, with
+    gradients at angles 0, pi and 2 pi (which cartToPolar returns just below 2 pi)."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    img = cv2.GaussianBlur(rng.integers(0, 255, (40, 50), dtype=np.uint8), (3, 3), 1)
+    img = img.astype(np.float32) / 255.0
+    img[:, :3] = [0.0, 0.0, 0.2]
+    img[:, 1] = -1e-9 * np.arange(40)  # column 1: gx 0.2, gy -2e-9 (angle 2 pi in float32)
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=1)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=1)
+    mag, ang = cv2.cartToPolar(gx, gy)
+    assert (ang == np.float32(2 * np.pi)).any() and (ang == np.float32(np.pi)).any()
+    pos = (ang % np.float32(np.pi)) * np.float32(9 / np.pi)
+    low = np.floor(pos).astype(np.int32)
+    frac = pos - low
+    ref = np.zeros((*img.shape, 9), np.float32)
+    rows, cols = np.indices(img.shape)
+    ref[rows, cols, low % 9] = mag * (1.0 - frac)
+    ref[rows, cols, (low + 1) % 9] = mag * frac
+    np.testing.assert_array_equal(orientation_channels(img, 9), ref)
+
+
 def test_hog_map_is_bounded_and_contrast_invariant() -> None:
     rng = np.random.default_rng(0)
     img = (rng.random((40, 50)) * 120 + 60).astype(np.uint8)

@@ -35,7 +35,8 @@ def orientation_channels(gray: np.ndarray, n_bins: int = 9) -> np.ndarray:
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=1)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=1)
     mag, ang = cv2.cartToPolar(gx, gy)  # ang in [0, 2 pi]
-    # ang mod pi by subtraction (exact for ang in [pi, 2 pi], as fmod is; np.mod is slow)
+    # ang mod pi by an exact subtraction (np.mod is slow); the same bins as fmod, also at
+    # ang = 2 pi, where this gives pi: bin n_bins with weight 0 beyond, wrapped to 0 below
     half_turn = np.float32(np.pi)
     np.subtract(ang, half_turn, out=ang, where=ang >= half_turn)
     pos = ang * np.float32(n_bins / np.pi)  # in [0, n_bins]; n_bins wraps to bin 0 below

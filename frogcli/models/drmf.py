@@ -13,15 +13,14 @@ from it around the current points; DRMF regresses the parameter update from them
 (Saragih et al. 2011) moves each point by a kernel mean-shift over its map and solves a
 regularised Gauss-Newton step of the PDM. The DRMF update ``[ds/s, drx, dry, drz, dtx, dty,
 dq]`` is composed exactly (``s``, ``rz``, ``t`` are a 2-D similarity on top of the rest, see
-:mod:`frogcli.models.pdm`). All views run the first ``views.select_after`` iterations; then
-one goes on: the best-scoring one, or the one whose yaw centre is nearest the yaw the
-best-scoring fit estimates (``views.select``). Which views run at all is chosen from the box:
-a ridge regressor from the pooled HOG of the canvas estimates the face's yaw, and the
-``views.keep`` views whose centres are nearest it are fitted. The fits that reach the end
-are combined (``views.combine``): the best-scoring one, or the average of their parameters
-(the views share the PDM) weighted by the softmax of score / ``views.temperature``. The
-16-parameter result can be polished by a few RLMS iterations over all modes
-(``rlms.polish_sigmas_px``).
+:mod:`frogcli.models.pdm`). Which views run is chosen from the box: a ridge regressor from the
+pooled HOG of the canvas estimates the face's yaw, and the ``views.keep`` views whose centres
+are nearest it are fitted (with ``views.select_after`` N, only one of them goes on after N
+iterations: the best-scoring one, or the one whose yaw centre is nearest the yaw the
+best-scoring fit estimates, ``views.select``). The fits that reach the end are combined
+(``views.combine``): the best-scoring one, or the average of their parameters (the views
+share the PDM) weighted by the softmax of score / ``views.temperature``. The 16-parameter
+result can be polished by a few RLMS iterations over all modes (``rlms.polish_sigmas_px``).
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
 scale at the reference size, applied to the canvas frame as a detector's box error would be,

@@ -140,8 +140,8 @@ class SampledMap:
             return gather_regions(self.fmap, points, geometry)
         flat = self._phase_maps(step)
         hs, ws = -(-h // step), -(-w // step)
-        (px, x0), (py, y0) = (np.divmod(lo[:, k], step)[::-1] for k in (0, 1))
-        start = ((py * step + px) * hs + y0) * ws + x0
+        first, phase = np.divmod(lo, step)  # (L, 2) (x, y): first row / column of the copy
+        start = ((phase[:, 1] * step + phase[:, 0]) * hs + first[:, 1]) * ws + first[:, 0]
         grid = np.arange(size)
         rows = start[:, None, None] + grid[None, :, None] * ws + grid[None, None, :]
         return np.take(flat, rows.ravel(), axis=0).reshape(len(points), size, size, c)

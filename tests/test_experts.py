@@ -373,6 +373,16 @@ def test_person_probability_skips_the_orientation_term(tiny_model: OrientationEx
     assert tiny_model.features(windows, orientation=False).shape[1] == 1980
 
 
+def test_an_empty_batch_gives_empty_outputs(tiny_model: OrientationExperts) -> None:
+    """No windows (a frame without regions of interest): empty arrays of the right widths,
+    through the chunked term (head blocks, chi2 map) as for any batch."""
+    out = tiny_model.predict([])
+    assert out.person_probability.shape == out.orientation_deg.shape == (0,)
+    assert out.weights.shape == (0, 4) and out.pdf.shape == (0, 360)
+    assert tiny_model.person_probability([]).shape == (0,)
+    assert tiny_model.orientation_pdf(np.zeros((0, 96, 48, 3), np.uint8)).shape == (0, 360)
+
+
 def test_load_rejects_other_format(tmp_path: Path) -> None:
     path = tmp_path / "other.h5"
     with h5py.File(path, "w") as h5:

@@ -52,6 +52,8 @@ def head_colour_features(windows: np.ndarray) -> np.ndarray:
         Per cell: skin share in [0, 1], then L, a, b scaled to [0, 1].
     """
     n, _, width = windows.shape[:3]
+    if n == 0:  # OpenCV's colour conversions refuse empty images
+        return np.zeros((0, 4 * len(COLOUR_ROWS) * len(COLOUR_COLS)), np.float32)
     scale = width / REFERENCE_WIDTH
     top, bottom = round(COLOUR_ROWS[0][0] * scale), round(COLOUR_ROWS[-1][1] * scale)
     left, right = round(COLOUR_COLS[0][0] * scale), round(COLOUR_COLS[-1][1] * scale)
@@ -188,7 +190,7 @@ def additive_chi2_map(x: np.ndarray, steps: int = 2, interval: float = 0.5) -> n
         np.sin(phase, out=sin)
         cos *= factor
         sin *= factor
-    return out.reshape(n, -1)
+    return out.reshape(n, (2 * steps - 1) * d)
 
 
 def split_diagonals(n_classes: int) -> np.ndarray:

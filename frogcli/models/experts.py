@@ -447,7 +447,7 @@ class OrientationExperts:
         scores = features[:, :d] @ self.coef_.T + self.intercept_
         if self.term_coef_ is not None and features.shape[1] == self.term_dims_:
             term = np.vstack([self._term_input(features[i:i + _MAP_CHUNK]) @ self.term_coef_.T
-                              for i in range(0, len(features), _MAP_CHUNK)])
+                              for i in _chunk_starts(len(features), _MAP_CHUNK)])
             scores = np.hstack([scores, term + self.term_intercept_])
         return scores
 
@@ -502,7 +502,7 @@ class OrientationExperts:
         parts = [self.outputs_from_scores(self.svm_scores(self.features(
                      windows[i:i + CHUNK], detail=None if detail is None
                      else detail[i:i + CHUNK])))
-                 for i in range(0, len(windows), CHUNK)]
+                 for i in _chunk_starts(len(windows), CHUNK)]
         if len(parts) == 1:
             return parts[0]
         return ExpertsOutput(*(np.concatenate([getattr(p, f) for p in parts])
@@ -849,6 +849,12 @@ class OrientationExperts:
         model.term_temperature_ = float(model.metrics_.get("orientation_temperature", 1.0))
         model.provenance_ = dict(art.provenance)
         return model
+
+
+def _chunk_starts(n: int, size: int) -> range:
+    """First rows of the chunks of ``size`` rows over ``n``: one (empty) chunk when ``n`` is
+    0, so that chunked results still stack to ``(0, ...)`` arrays."""
+    return range(0, max(n, 1), size)
 
 
 def pdf_temperature(logits: np.ndarray, class_pdfs: np.ndarray, angles_deg: np.ndarray,

@@ -191,6 +191,16 @@ class TrainSection:
             raise ConfigError(f"train.orientation_map_steps {self.orientation_map_steps}: "
                               "expected 1..5")
 
+    @property
+    def term_reads_head(self) -> bool:
+        """Whether the orientation term has the head blocks (they come with signed HOG)."""
+        return self.orientation_term and self.orientation_head and self.orientation_signed
+
+    @property
+    def term_detail(self) -> int:
+        """The multiple of the model size the term's head blocks read (1 without them)."""
+        return self.orientation_detail if self.term_reads_head else 1
+
 
 @dataclass(frozen=True)
 class CalibrationSection:
@@ -665,9 +675,9 @@ class OrientationExperts:
                             "orientations")
         balance = totals.sum() / (len(seen) * totals[labels])  # orientations weigh the same
         self.orientation_signed_ = bool(tr.orientation_signed)
-        self.term_head_ = bool(tr.orientation_head and tr.orientation_signed)
+        self.term_head_ = tr.term_reads_head
         self.term_colour_weight_ = float(tr.orientation_colour_weight)
-        self.term_detail_ = int(tr.orientation_detail) if self.term_head_ else 1
+        self.term_detail_ = tr.term_detail
         self.term_map_ = tr.orientation_map
         self.term_map_steps_ = int(tr.orientation_map_steps)
         self._term_features = None
@@ -828,7 +838,7 @@ class OrientationExperts:
             model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
             model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)
             model.orient_intercept_ = np.asarray(arr["calibration/orient_intercept"], float)
-            if "calibration/orient_split" in arr:  # format 1 files: four classes
+            if "calibration/orient_split" in arr:  # absent in format 1: four classes
                 model.orient_split_ = np.asarray(arr["calibration/orient_split"], float)
             if "orientation/coef" in arr:
                 model.term_coef_ = np.asarray(arr["orientation/coef"], np.float32)

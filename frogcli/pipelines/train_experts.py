@@ -155,8 +155,7 @@ class TrainedExperts:
 def load_experts_data(config: ExpertsConfig) -> ExpertsData:
     """Read and split the people and negative images (flipped people added to every part)."""
     data, split = config.data, config.split
-    tr = config.train
-    detail = tr.orientation_detail if tr.orientation_term and tr.orientation_head else 1
+    detail = config.train.term_detail
     inria = read_inria_crops(data.folder("inria"), config.window, detail)
     viper = read_orientation_crops(data.folder("viper"), config.window, tight=True,
                                    detail=detail)

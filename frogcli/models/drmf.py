@@ -53,6 +53,7 @@ from frogcli.io.artefacts import (
     resolve_model_path,
     write_artefact,
 )
+from frogcli.io.landmarks import landmark_box
 from frogcli.models.patch_experts import (
     PatchExperts,
     PatchGeometry,
@@ -950,7 +951,6 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
         Too few faces, an unreadable image, or a view without training faces.
     """
     from frogcli.io.images import read_image
-    from frogcli.io.landmarks import landmark_box
 
     config = config or DRMFConfig()
     report = progress or (lambda stage, done, total: None)
@@ -1023,19 +1023,24 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
     return model
 
 
+def _box_canvas(model: DRMF, s: _Sample, images: list[np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The canvas the fitter sees for a sample's face, its tight landmark box's frame
+    (upright, box scale): the frame parameters and the canvas HOG map."""
+    frame = model.init_params(landmark_box(s.points), 0.0, 0)
+    return frame, model.features(images[s.image], frame, s.flip_width)
+
+
 def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
                        yaws: np.ndarray, report: StageCallback) -> dict[str, float]:
     """Fit ``model.yaw_coef_``: ridge from the pooled canvas HOG of each sample's tight box to
     the yaw of its PDM fit. Returns its in-sample mean absolute error (degrees)."""
     from sklearn.linear_model import Ridge
 
-    from frogcli.io.landmarks import landmark_box
-
     pool = model.config.views.yaw_pool_px
     rows = []
     for j, s in enumerate(samples):
-        frame = model.init_params(landmark_box(s.points), 0.0, 0)
-        rows.append(yaw_features(model.features(images[s.image], frame, s.flip_width), pool))
+        rows.append(yaw_features(_box_canvas(model, s, images)[1], pool))
         report("yaw regressor", j + 1, len(samples))
     x = np.stack(rows)
     ridge = Ridge(alpha=model.config.views.yaw_ridge).fit(x, yaws)
@@ -1051,8 +1056,6 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     cfg = model.config
     g = model.geometry
     # ---- patch experts at the true points
-    from frogcli.io.landmarks import landmark_box
-
     n_exp = min(len(members), cfg.experts.max_samples)
     chosen = np.sort(rng.choice(len(members), n_exp, replace=False))
     offsets = g.offsets()
@@ -1063,9 +1066,7 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     centre = np.full((n_lm, 1), (g.window * g.window) // 2)
     for row, j in enumerate(chosen):
         s = members[j]
-        # the canvas the fitter will see for this face: its box's frame (upright, box scale)
-        p = model.init_params(landmark_box(s.points), 0.0, 0)
-        fmap = model.features(images[s.image], p, s.flip_width)
+        p, fmap = _box_canvas(model, s, images)
         M = np.vstack([model._affine(p), [0.0, 0.0, 1.0]])
         ref_true = np.linalg.solve(M, np.hstack([s.points, np.ones((n_lm, 1))]).T).T[:, :2]
         regions = gather_regions(fmap, ref_true, g)

@@ -9,8 +9,9 @@ faces. The box is the tight landmark box (``--init gt-box``). Reported per face,
 - the stages of one DRMF fit (the ``views.keep`` views nearest the box's estimated yaw, to
   the end; see ``views``): warp + dense HOG once per face ("features"), region gathers +
   patch-expert response maps ("responses"), PCA projection + regression ("regression"),
-  the RLMS polish over all modes ("polish", ``rlms.polish_sigmas_px``), and the rest (yaw
-  estimate, initialisation, updates, scores, combining the views);
+  the RLMS polish over all modes ("polish", ``rlms.polish_sigmas_px``), the free-landmark
+  refinement ("refine", ``refine.n_stages``: descriptors at the points + one linear map per
+  stage), and the rest (yaw estimate, initialisation, updates, scores, combining the views);
 - the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
   interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
 - peers measured in the same run: OpenCV's own HOG (``cv2.HOGDescriptor.compute``, 8 px cells,
@@ -83,6 +84,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
     model.features = timed("features", features)
     model._maps = responses
     model.polish = polish
+    model.refine = timed("refine", model.refine)
     for view in model.views_:
         view.update = timed("regression", updates[id(view)])
     t0 = time.perf_counter()
@@ -90,7 +92,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
         model.fit(gray, box, "drmf")
     finally:
         clock["total"] += time.perf_counter() - t0
-        del model.features, model._maps, model.polish
+        del model.features, model._maps, model.polish, model.refine
         for view in model.views_:
             del view.update
 
@@ -127,7 +129,8 @@ def main() -> None:
         model.fit(gray, box)
     n = len(faces)
 
-    clock = dict.fromkeys(("features", "responses", "regression", "polish", "total"), 0.0)
+    clock = dict.fromkeys(("features", "responses", "regression", "polish", "refine", "total"),
+                          0.0)
     for gray, box in faces:
         _staged_fit(model, gray, box, clock)
     staged = clock.pop("total")

@@ -80,6 +80,19 @@ rlms:
   polish_sigmas_px:
   - 2.0
   polish_reg: 2.0
+# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes)
+refine:
+  n_stages: 1
+  components: 24
+  shape_weight: 10.0
+  alphas:
+  - 0.1
+  - 0.2
+  - 0.5
+  - 1.0
+  - 2.0
+  n_fits: 2
+  jitter: 0.03
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:
   enabled: true

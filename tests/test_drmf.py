@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 
@@ -108,7 +109,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 4
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 5
         assert h5["yaw/coef"].shape == model.yaw_coef_.shape
     np.testing.assert_array_equal(back.yaw_coef_, model.yaw_coef_)
     with pytest.raises(Exception, match="exists"):
@@ -207,7 +208,7 @@ def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
     assert fine.config.rlms.polish_sigmas_px == (2.0,)   # the default
     unpolished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
         fine.config.rlms, polish_sigmas_px=())))
-    unpolished.pdm_, unpolished.views_ = fine.pdm_, fine.views_
+    unpolished.pdm_, unpolished.views_, unpolished.refiner_ = fine.pdm_, fine.views_, fine.refiner_
     image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
     box = landmark_box(pts)
     plain, shine = unpolished.fit(image, box), fine.fit(image, box)
@@ -314,6 +315,50 @@ def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) 
         DRMF.load(broken)
 
 
+def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_the_pdm(
+        tiny, tmp_path: Path) -> None:
+    model, test, _ = tiny
+    r = model.refiner_
+    assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
+    rmse = model.metrics_["refine"]["rmse_px"]
+    assert len(rmse) == 2 and rmse[1] < rmse[0]
+    image = read_image(test[0].image_path, gray=True)
+    box = landmark_box(test[0].points)
+    plain = copy.copy(model)  # the same model without the refinement
+    plain.refiner_ = None
+    unrefined = plain.fit(image, box)
+    # a refiner that only moves every point 2 canvas px right: the box's canvas scale, upright
+    shift = dataclasses.replace(r, weights=np.zeros_like(r.weights),
+                                bias=np.tile([2.0, 0.0], (1, 68)))
+    plain.refiner_ = shift
+    moved = plain.fit(image, box)
+    frame = model.init_params(box, 0.0, 0)
+    np.testing.assert_allclose(moved.points - unrefined.points,
+                               np.tile([2.0 * frame[0] / 100.0, 0.0], (68, 1)), atol=1e-9)
+    assert moved.score == unrefined.score and moved.n_iter == unrefined.n_iter + 1
+    np.testing.assert_array_equal(moved.pose_deg, unrefined.pose_deg)
+    assert not np.allclose(model.fit(image, box).points, unrefined.points)
+    # rlms is not refined
+    plain.refiner_ = None
+    np.testing.assert_array_equal(model.fit(image, box, "rlms").points,
+                                  plain.fit(image, box, "rlms").points)
+    # a version-4 file has no refinement: its fit is the PDM's
+    art = model.to_artefact()
+    art.format_version = 4
+    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith("refine/")}
+    old = tmp_path / "v4.h5"
+    write_artefact(old, art)
+    v4 = DRMF.load(old)
+    assert v4.refiner_ is None and v4.config.refine.n_stages == 0
+    np.testing.assert_allclose(v4.fit(image, box).points, unrefined.points, atol=1e-6)
+    # a version-5 file without its refinement arrays is incomplete
+    art.format_version = 5
+    broken = tmp_path / "v5.h5"
+    write_artefact(broken, art)
+    with pytest.raises(ArtefactError, match="incomplete"):
+        DRMF.load(broken)
+
+
 def test_bad_cascade_settings_are_config_errors() -> None:
     with pytest.raises(ConfigError, match="fine_stages"):
         load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=5"])
@@ -325,6 +370,8 @@ def test_bad_cascade_settings_are_config_errors() -> None:
         load_config(DRMFConfig, "drmf", None, ["views.yaw_pool_px=200"])
     with pytest.raises(ConfigError, match="not one of"):
         load_config(DRMFConfig, "drmf", None, ["views.combine=median"])
+    with pytest.raises(ConfigError, match="refine"):
+        load_config(DRMFConfig, "drmf", None, ["refine.n_stages=-1"])
 
 
 def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:

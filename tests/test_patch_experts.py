@@ -13,6 +13,7 @@ from frogcli.models.patch_experts import (
     SampledMap,
     descriptors_at,
     gather_regions,
+    point_descriptors,
 )
 
 
@@ -148,6 +149,21 @@ def test_sampled_map_gathers_the_same_regions(step: int) -> None:
     anywhere = rng.uniform(-5, 75, (30, 2))
     for pts in (inside, anywhere, inside):      # the third reuses the cached copies
         np.testing.assert_array_equal(sampled.regions(pts, g), gather_regions(fmap, pts, g))
+
+
+def test_point_descriptors_are_the_centre_descriptors_the_experts_classify() -> None:
+    """The refinement reads at each point the descriptor the patch experts see at the centre
+    of its response map, and the cells one ``cell`` apart around the point."""
+    rng = np.random.default_rng(3)
+    g = PatchGeometry(cell=6, n_bins=4, patch_cells=3, window=5, step=2)
+    fmap = rng.random((80, 70, 4)).astype(np.float32)
+    pts = np.c_[rng.uniform(-3, 73, 25), rng.uniform(-3, 83, 25)]
+    centre = np.full((len(pts), 1), (g.window * g.window) // 2)
+    expected = descriptors_at(gather_regions(fmap, pts, g), centre, g)[:, 0]
+    np.testing.assert_array_equal(point_descriptors(fmap, pts, g), expected)
+    x, y = 30, 40
+    cells = point_descriptors(fmap, np.array([[x + 0.3, y - 0.4]]), g).reshape(3, 3, 4)
+    np.testing.assert_array_equal(cells[0, 2], fmap[y - 6, x + 6])
 
 
 def test_geometry_validation_and_unfitted_use() -> None:

@@ -95,6 +95,12 @@ def register(app: typer.Typer) -> None:
         rows.append(("yaw regressor", f"{yaw['n_samples']} samples, mean error "
                      f"{yaw['train_mae_deg']:.1f} deg (training; chooses "
                      f"{model.config.views.keep or 'all'} views per face)"))
+        refine = metrics.get("refine") or {}
+        if refine:
+            rmse = refine["rmse_px"]
+            rows.append(("refinement", f"{len(rmse) - 1} stage(s) on {refine['n_samples']} "
+                         f"DRMF fits, RMSE {rmse[0]:.2f} -> {rmse[-1]:.2f} px (canvas, "
+                         "training)"))
         rows.append(("detector", "stored" if model.detector is not None else "none"))
         if val_list is not None:
             rows.append(("held out", f"{len(held)} faces listed in {val_list}"))

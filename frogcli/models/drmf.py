@@ -20,7 +20,10 @@ iterations: the best-scoring one, or the one whose yaw centre is nearest the yaw
 best-scoring fit estimates, ``views.select``). The fits that reach the end are combined
 (``views.combine``): the best-scoring one, or the average of their parameters (the views
 share the PDM) weighted by the softmax of score / ``views.temperature``. The 16-parameter
-result can be polished by a few RLMS iterations over all modes (``rlms.polish_sigmas_px``).
+result can be polished by a few RLMS iterations over all modes (``rlms.polish_sigmas_px``),
+and the polished points freed from the PDM by linear refinement stages (``refine``, SDM-like:
+a ridge map from the HOG descriptors at all the points, read from the same canvas map, and
+from the current shape to every point's move; learnt from DRMF fits of the training faces).
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
 scale at the reference size, applied to the canvas frame as a detector's box error would be,
@@ -60,14 +63,16 @@ from frogcli.models.patch_experts import (
     SampledMap,
     descriptors_at,
     gather_regions,
+    point_descriptors,
 )
 from frogcli.models.pdm import N_RIGID, PDM, mirror_points
 
 FORMAT = "drmf"
-FORMAT_VERSION = 4  # 2: per-stage appearance inputs (version 1 files read as response-only);
+FORMAT_VERSION = 5  # 2: per-stage appearance inputs (version 1 files read as response-only);
 # 3: learnt initial parameters per view (older files start from the mean placed in the box)
 # and fine stages (maps at a finer step, their own response dictionary); 4: the yaw
-# regressor that chooses the views to fit (older files fit every view, the best score wins)
+# regressor that chooses the views to fit (older files fit every view, the best score wins);
+# 5: the free-landmark refinement stages (older files end with the PDM fit)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
 DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
@@ -187,6 +192,33 @@ class RLMSConfig:
 
 
 @dataclass(frozen=True)
+class RefineConfig:
+    """Free-landmark refinement of a DRMF fit (after the polish; SDM-like, still linear).
+
+    Each of ``n_stages`` stages moves every point by a linear map of the HOG descriptors at
+    all the current points (per landmark PCA, ``components`` whitened projections: the
+    patch experts' descriptor layout, read from the fit's canvas HOG map, so it costs no
+    extra features pass) and of the current shape (standardised, times ``shape_weight``:
+    the weaker regularisation of the 136 shape inputs). The ridge weight is chosen from
+    ``alphas`` (relative to the mean eigenvalue) on held-out training images. It learns
+    from ``n_fits`` DRMF fits of every training face (and mirror) from its tight box
+    shifted and scaled by a relative sd ``jitter`` (0 stages: the PDM fit is the result).
+    The fits it learns from should err as the fits it will refine. On the validation faces,
+    fitted from tight boxes, jitter 0 gave 5.78 % inter-pupil NME, 0.015 5.84 %, 0.03 5.89 %
+    and 0.06 7.31 % (it learns to undo larger errors than it meets); fitted from detector
+    boxes, jitter 0 made the fits worse than no refinement (inter-ocular 6.32 % against
+    5.90 %) and 0.03 better (5.75 %): 0.03 serves both.
+    """
+
+    n_stages: int = 1
+    components: int = 24
+    shape_weight: float = 10.0
+    alphas: tuple[float, ...] = (0.1, 0.2, 0.5, 1.0, 2.0)
+    n_fits: int = 2
+    jitter: float = 0.03
+
+
+@dataclass(frozen=True)
 class DetectorConfig:
     """Store a face detector (A's FaceDetector, fitted on the training images) in the model."""
 
@@ -208,6 +240,7 @@ class DRMFConfig:
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
     views: ViewsConfig = field(default_factory=ViewsConfig)
     rlms: RLMSConfig = field(default_factory=RLMSConfig)
+    refine: RefineConfig = field(default_factory=RefineConfig)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
 
     def __post_init__(self) -> None:
@@ -227,6 +260,11 @@ class DRMFConfig:
         if v.keep < 0 or v.select_after < 0 or v.temperature <= 0 or v.yaw_ridge <= 0:
             raise ConfigError("views: keep and select_after must be >= 0, temperature and "
                               "yaw_ridge > 0")
+        r = self.refine
+        if (r.n_stages < 0 or r.components < 1 or r.shape_weight < 0 or r.n_fits < 1
+                or r.jitter < 0 or not r.alphas or min(r.alphas) <= 0):
+            raise ConfigError("refine: n_stages must be >= 0, components and n_fits >= 1, "
+                              "shape_weight and jitter >= 0, alphas positive")
         if not 1 <= v.yaw_pool_px <= self.reference.canvas // 2:
             raise ConfigError(f"views.yaw_pool_px {v.yaw_pool_px}: expected 1 .. "
                               f"{self.reference.canvas // 2} (half the canvas)")
@@ -424,6 +462,47 @@ class ViewModel:
         return proj.reshape(*proj.shape[:-2], -1)
 
 
+@dataclass
+class Refiner:
+    """What the refinement stages learnt (see :class:`RefineConfig`), in canvas pixels.
+
+    Attributes
+    ----------
+    mean : (L, dim) float32
+        Mean descriptor per landmark.
+    components : (L, K, dim) float32
+        Per-landmark PCA rows divided by their sd (whitened projections).
+    shape_mean : (2L,) float64
+        Mean canvas shape ``(x0, y0, x1, ...)`` of the training fits.
+    shape_scale : float
+        Divisor of the centred shape (its sd / ``shape_weight``).
+    weights : (S, L*K + 2L, 2L) float64
+        Per stage: from the inputs (:meth:`inputs`) to the points' moves.
+    bias : (S, 2L) float64
+    """
+
+    mean: np.ndarray
+    components: np.ndarray
+    shape_mean: np.ndarray
+    shape_scale: float
+    weights: np.ndarray
+    bias: np.ndarray
+
+    def inputs(self, descriptors: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """The regression inputs of descriptors ``(..., L, dim)`` at points ``(..., L, 2)``:
+        ``(..., L*K + 2L)`` (the whitened projections, then the scaled centred shape)."""
+        app = np.einsum("...ld,lkd->...lk", descriptors - self.mean, self.components)
+        flat = points.reshape(*points.shape[:-2], -1)
+        return np.concatenate([app.reshape(*app.shape[:-2], -1),
+                               (flat - self.shape_mean) / self.shape_scale], axis=-1)
+
+    def step(self, fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry,
+             stage: int) -> np.ndarray:
+        """The points ``(L, 2)`` moved by ``stage``, reading the canvas HOG map ``fmap``."""
+        x = self.inputs(point_descriptors(fmap, points, geometry), points)
+        return points + (x @ self.weights[stage] + self.bias[stage]).reshape(points.shape)
+
+
 # ------------------------------------------------------------------------------- geometry
 def _r2(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
@@ -481,6 +560,9 @@ class DRMF:
         Ridge regressor from :func:`yaw_features` of the box's canvas to the face's yaw
         (radians), with ``yaw_intercept_``; None in models before format 4 (every view is
         fitted).
+    refiner_ : Refiner or None
+        The free-landmark refinement of a DRMF fit (None without refinement stages or in
+        models before format 5).
     detector : FaceDetector or None
         Maps OpenCV detections to tight landmark boxes (None when trained without).
     provenance_, metrics_ : dict
@@ -488,6 +570,7 @@ class DRMF:
 
     def __init__(self, config: DRMFConfig | None = None) -> None:
         self.config = config or DRMFConfig()
+        self.refiner_: Refiner | None = None
         self.detector: Any = None
         self.yaw_coef_: np.ndarray | None = None
         self.yaw_intercept_ = 0.0
@@ -613,8 +696,9 @@ class DRMF:
         FitResult
             The fits of the views kept for the box (:meth:`kept_views`) combined at the end
             (:meth:`combine`; ``view`` is the best-scoring one), or the view chosen after
-            ``views.select_after`` iterations (:meth:`select_view`); ``"mean-shape"``: the
-            frontal view.
+            ``views.select_after`` iterations (:meth:`select_view`), polished and (DRMF
+            only) refined (:meth:`refine`; the pose and score are the PDM fit's);
+            ``"mean-shape"``: the frontal view.
         """
         self._check()
         if fitter not in FITTERS:
@@ -624,12 +708,30 @@ class DRMF:
             raise DataError(f"face box {box.tolist()}: expected (x, y, w, h) with w, h > 1")
         frame = self.init_params(box, 0.0, 0)
         fmap = self.features(_gray(image), frame)
+        p, points, score, view, n_iter = self.fit_canvas(fmap, box, fitter)
+        return self._result(p, points, frame, score, view, n_iter)
+
+    def fit_canvas(self, fmap: np.ndarray, box: np.ndarray, fitter: str = "drmf"
+                   ) -> tuple[np.ndarray, np.ndarray | None, float, str, int]:
+        """:meth:`fit` in the canvas of ``box`` whose HOG map is ``fmap``.
+
+        Returns
+        -------
+        p : (6 + k,) float64
+            Canvas parameters.
+        points : (68, 2) float64 or None
+            Canvas points moved by the refinement stages (None without them: the
+            projection of ``p``).
+        score : float
+        view : str
+        n_iter : int
+        """
         if fitter == "mean-shape":
             view = self.views_[len(self.views_) // 2]
             p = view.initial(box, view.stage_bias.shape[1])
             regions = gather_regions(fmap, self.pdm_.project(p), self.geometry)
             score = float(view.experts.centre_response(regions).sum())
-            return self._result(p, frame, score, view.name, 0)
+            return p, None, score, view.name, 0
         views = self.kept_views(fmap)
         maps = SampledMap(fmap)
         if fitter == "drmf":
@@ -653,7 +755,18 @@ class DRMF:
         if not np.isfinite(best.score):  # an average that no polish has scored
             responses, pts, _ = self._maps(maps, best, best.view.experts)
             best.score = self._score_at(responses, pts, pts, best.view.experts.geometry)
-        return self._result(best.p, frame, best.score, best.view.name, n_iter)
+        points = None
+        if fitter == "drmf" and self.refiner_ is not None:
+            points = self.refine(fmap, self.pdm_.project(best.p))
+            n_iter += len(self.refiner_.weights)
+        return best.p, points, best.score, best.view.name, n_iter
+
+    def refine(self, fmap: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Canvas points ``(68, 2)`` moved by every refinement stage (``refiner_``)."""
+        assert self.refiner_ is not None
+        for stage in range(len(self.refiner_.weights)):
+            points = self.refiner_.step(fmap, points, self.geometry, stage)
+        return points
 
     def estimate_yaw(self, fmap: np.ndarray) -> float:
         """The face's yaw (radians) estimated from the HOG map of its box's canvas (see
@@ -707,10 +820,15 @@ class DRMF:
             return best
         return min(states, key=lambda s: abs(s.view.yaw - best.p[2]))
 
-    def _result(self, p_canvas: np.ndarray, frame: np.ndarray, score: float, view: str,
-                n_iter: int) -> FitResult:
+    def _result(self, p_canvas: np.ndarray, points: np.ndarray | None, frame: np.ndarray,
+                score: float, view: str, n_iter: int) -> FitResult:
         p = self.from_canvas(p_canvas, frame)
-        return FitResult(points=self.pdm_.project(p), pose_deg=np.degrees(p[1:4]),
+        if points is None:
+            points = self.pdm_.project(p)
+        else:  # refined canvas points: the canvas-to-image map of the frame
+            M = self._affine(frame)
+            points = points @ M[:, :2].T + M[:, 2]
+        return FitResult(points=points, pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
     def _maps(self, maps: SampledMap, state: _FitState, experts: PatchExperts
@@ -792,6 +910,16 @@ class DRMF:
             arrays["yaw/intercept"] = np.array(self.yaw_intercept_)
             units["yaw/coef"] = "rad per unit of the normalised pooled canvas HOG"
             units["yaw/intercept"] = "rad"
+        if self.refiner_ is not None:
+            r = self.refiner_
+            arrays.update({"refine/mean": r.mean, "refine/components": r.components,
+                           "refine/shape_mean": r.shape_mean,
+                           "refine/shape_scale": np.array(r.shape_scale),
+                           "refine/weights": r.weights, "refine/bias": r.bias})
+            units["refine/shape_mean"] = "canvas px"
+            units["refine/shape_scale"] = "canvas px"
+            units["refine/weights"] = "canvas px per input"
+            units["refine/bias"] = "canvas px"
         if self.detector is not None:
             for key, value in self.detector.to_arrays().items():
                 arrays[f"detector/{key}"] = value
@@ -827,6 +955,9 @@ class DRMF:
             if art.format_version < 4:  # every view fitted, the best score wins
                 config = dataclasses.replace(config, views=dataclasses.replace(
                     config.views, keep=0, combine="best"))
+            if art.format_version < 5:  # the PDM fit is the result
+                config = dataclasses.replace(config, refine=dataclasses.replace(
+                    config.refine, n_stages=0))
             model = cls(config)
             a = art.arrays
             model.pdm_ = PDM.from_arrays(a, "pdm/")
@@ -880,6 +1011,21 @@ class DRMF:
                 side = config.reference.canvas // config.views.yaw_pool_px
                 if model.yaw_coef_.shape != (side * side * geometry.n_bins,):
                     raise ValueError("yaw/coef does not match the canvas and yaw_pool_px")
+            if config.refine.n_stages:
+                model.refiner_ = Refiner(
+                    mean=np.asarray(a["refine/mean"], np.float32),
+                    components=np.asarray(a["refine/components"], np.float32),
+                    shape_mean=np.asarray(a["refine/shape_mean"], np.float64),
+                    shape_scale=float(a["refine/shape_scale"]),
+                    weights=np.asarray(a["refine/weights"], np.float64),
+                    bias=np.asarray(a["refine/bias"], np.float64))
+                r, n_lm = model.refiner_, model.pdm_.n_points
+                n_in = r.components.shape[0] * r.components.shape[1] + 2 * n_lm
+                if (r.mean.shape != (n_lm, geometry.dim) or r.components.shape[0] != n_lm
+                        or r.weights.shape != (config.refine.n_stages, n_in, 2 * n_lm)
+                        or r.bias.shape != (config.refine.n_stages, 2 * n_lm)):
+                    raise ValueError("the refine arrays do not match the landmarks, the "
+                                     "descriptor and refine.n_stages")
             det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
             if det:
                 from frogcli.pipelines.face_detect import FaceDetector
@@ -1004,6 +1150,7 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
         views.append(view)
         metrics["views"][name] = view_metrics
     model.views_ = views
+    metrics["refine"] = _train_refiner(model, samples, images, rng, report)
 
     if config.detector.enabled:
         from frogcli.pipelines.face_detect import FaceDetector
@@ -1029,6 +1176,75 @@ def _box_canvas(model: DRMF, s: _Sample, images: list[np.ndarray]
     (upright, box scale): the frame parameters and the canvas HOG map."""
     frame = model.init_params(landmark_box(s.points), 0.0, 0)
     return frame, model.features(images[s.image], frame, s.flip_width)
+
+
+def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
+                   rng: np.random.Generator, report: StageCallback) -> dict[str, Any]:
+    """Fit ``model.refiner_`` (see :class:`RefineConfig`) on DRMF fits of the training faces
+    from jittered tight boxes, fitted exactly as at test time (the views must be trained).
+
+    Returns the refinement's metrics: samples, the RMSE (canvas pixels) of the fits and
+    after each stage, the ridge weight chosen per stage ({} without stages).
+    """
+    cfg = model.config.refine
+    if not cfg.n_stages:
+        return {}
+    g, n_lm = model.geometry, model.pdm_.n_points
+    jobs = [s for s in samples for _ in range(cfg.n_fits)]
+    points = np.empty((len(jobs), n_lm, 2))
+    truth = np.empty_like(points)
+    descriptors = np.empty((len(jobs), n_lm, g.dim), np.float32)
+    frames = []
+    for i, s in enumerate(jobs):
+        x, y, w, h = landmark_box(s.points)
+        d = rng.normal(0.0, cfg.jitter, 3)
+        box = np.array([x + d[0] * w, y + d[1] * h, w * (1.0 + d[2]), h * (1.0 + d[2])])
+        frames.append(model.init_params(box, 0.0, 0))
+        fmap = model.features(images[s.image], frames[-1], s.flip_width)
+        points[i] = model.pdm_.project(model.fit_canvas(fmap, box)[0])
+        inverse = cv2.invertAffineTransform(model._affine(frames[-1]))
+        truth[i] = s.points @ inverse[:, :2].T + inverse[:, 2]
+        descriptors[i] = point_descriptors(fmap, points[i], g)
+        report("refinement fits", i + 1, len(jobs))
+    # whitened per-landmark PCA of the descriptors at the fitted points
+    sub = descriptors[np.sort(rng.choice(len(jobs), min(len(jobs), 3000), replace=False))]
+    mean = sub.mean(axis=0, dtype=np.float64)
+    k = min(cfg.components, g.dim, len(sub))
+    comps = np.zeros((n_lm, k, g.dim))
+    for lm in range(n_lm):
+        _, sig, vt = np.linalg.svd(sub[:, lm].astype(np.float64) - mean[lm],
+                                   full_matrices=False)
+        vt = vt[:k] * np.where(vt[np.arange(k), np.abs(vt[:k]).argmax(axis=1)] < 0, -1.0,
+                               1.0)[:, None]
+        comps[lm, :len(vt)] = vt / np.maximum(sig[:k] / np.sqrt(len(sub)), 1e-6)[:, None]
+    flat = points.reshape(len(jobs), -1)
+    shape_sd = float((flat - flat.mean(axis=0)).std())
+    refiner = Refiner(mean=mean.astype(np.float32), components=comps.astype(np.float32),
+                      shape_mean=flat.mean(axis=0),
+                      shape_scale=shape_sd / cfg.shape_weight if cfg.shape_weight else np.inf,
+                      weights=np.zeros((0, n_lm * k + 2 * n_lm, 2 * n_lm)),
+                      bias=np.zeros((0, 2 * n_lm)))
+    ridge = dataclasses.replace(model.config.cascade, regressor="ridge", alphas=cfg.alphas)
+    groups = np.array([s.image for s in jobs])
+    rmse = [float(np.sqrt(np.square(points - truth).sum(axis=2).mean()))]
+    alphas = []
+    for stage in range(cfg.n_stages):
+        if stage:  # the points moved: descriptors from the canvas again
+            for i, s in enumerate(jobs):
+                descriptors[i] = point_descriptors(
+                    model.features(images[s.image], frames[i], s.flip_width), points[i], g)
+                report(f"refinement stage {stage + 1}", i + 1, len(jobs))
+        X = refiner.inputs(descriptors, points)
+        W, b, alpha = _fit_regressor(X, (truth - points).reshape(len(jobs), -1), ridge,
+                                     model.config.seed, groups)
+        refiner.weights = np.concatenate([refiner.weights, W[None]])
+        refiner.bias = np.concatenate([refiner.bias, b[None]])
+        points = points + (X @ W + b).reshape(points.shape)
+        rmse.append(float(np.sqrt(np.square(points - truth).sum(axis=2).mean())))
+        alphas.append(alpha)
+    model.refiner_ = refiner
+    return {"n_samples": len(jobs), "rmse_px": [round(v, 3) for v in rmse],
+            "alphas": alphas}
 
 
 def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],

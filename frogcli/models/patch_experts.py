@@ -100,6 +100,26 @@ def gather_regions(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry
     return fmap[ys[:, :, None], xs[:, None, :]]
 
 
+def point_descriptors(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry
+                      ) -> np.ndarray:
+    """The descriptor centred on each point (rounded): ``patch_cells x patch_cells`` cells
+    ``cell`` pixels apart, the layout the patch experts classify.
+
+    Parameters
+    ----------
+    fmap : (H, W, C) float32
+    points : (L, 2) float
+    geometry : PatchGeometry
+
+    Returns
+    -------
+    (L, dim) float32
+    """
+    g = PatchGeometry(cell=geometry.cell, n_bins=geometry.n_bins,
+                      patch_cells=geometry.patch_cells, window=1, step=geometry.cell)
+    return gather_regions(fmap, points, g).reshape(len(points), -1)
+
+
 class SampledMap:
     """A dense HOG map and its copies subsampled every ``step`` pixels (one per phase, built
     on first use), for the many region gathers of one face: a region then reads contiguous

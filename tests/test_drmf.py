@@ -294,13 +294,20 @@ def test_combine_averages_parameters_by_score(tiny) -> None:
     assert best.combine([a, b]) is b and model.combine([a]) is a
 
 
+def _saved_as_version(model: DRMF, version: int, path: Path, drop: str) -> Artefact:
+    """Write ``model`` as a format-``version`` file without the arrays under ``drop``;
+    returns the artefact written (to write further variants of it)."""
+    art = model.to_artefact()
+    art.format_version = version
+    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith(drop)}
+    write_artefact(path, art)
+    return art
+
+
 def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) -> None:
     model, test, _ = tiny
-    art = model.to_artefact()
-    art.format_version = 3
-    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith("yaw/")}
     old = tmp_path / "v3.h5"
-    write_artefact(old, art)
+    art = _saved_as_version(model, 3, old, "yaw/")
     v3 = DRMF.load(old)
     assert v3.yaw_coef_ is None
     assert (v3.config.views.keep, v3.config.views.combine) == (0, "best")
@@ -320,12 +327,18 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     model, test, _ = tiny
     r = model.refiner_
     assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
-    rmse = model.metrics_["refine"]["rmse_px"]
-    assert len(rmse) == 2 and rmse[1] < rmse[0]
-    image = read_image(test[0].image_path, gray=True)
-    box = landmark_box(test[0].points)
+    assert len(model.metrics_["refine"]["rmse_px"]) == 2
     plain = copy.copy(model)  # the same model without the refinement
     plain.refiner_ = None
+    # it helps on held-out faces (on these every one of the ten improves, 3.0 -> 2.1 %)
+    errors = {"refined": [], "unrefined": []}
+    for rec in test:
+        img, rec_box = read_image(rec.image_path, gray=True), landmark_box(rec.points)
+        errors["refined"].append(_nme(model.fit(img, rec_box).points, rec.points))
+        errors["unrefined"].append(_nme(plain.fit(img, rec_box).points, rec.points))
+    assert np.mean(errors["refined"]) < 0.9 * np.mean(errors["unrefined"]), errors
+    image = read_image(test[0].image_path, gray=True)
+    box = landmark_box(test[0].points)
     unrefined = plain.fit(image, box)
     # a refiner that only moves every point 2 canvas px right: the box's canvas scale, upright
     shift = dataclasses.replace(r, weights=np.zeros_like(r.weights),
@@ -343,11 +356,8 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     np.testing.assert_array_equal(model.fit(image, box, "rlms").points,
                                   plain.fit(image, box, "rlms").points)
     # a version-4 file has no refinement: its fit is the PDM's
-    art = model.to_artefact()
-    art.format_version = 4
-    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith("refine/")}
     old = tmp_path / "v4.h5"
-    write_artefact(old, art)
+    art = _saved_as_version(model, 4, old, "refine/")
     v4 = DRMF.load(old)
     assert v4.refiner_ is None and v4.config.refine.n_stages == 0
     np.testing.assert_allclose(v4.fit(image, box).points, unrefined.points, atol=1e-6)

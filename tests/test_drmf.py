@@ -346,6 +346,8 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     plain.refiner_ = shift
     moved = plain.fit(image, box)
     frame = model.init_params(box, 0.0, 0)
+    np.testing.assert_allclose(model.canvas_points(model.image_points(test[0].points, frame),
+                                                   frame), test[0].points, atol=1e-9)
     np.testing.assert_allclose(moved.points - unrefined.points,
                                np.tile([2.0 * frame[0] / 100.0, 0.0], (68, 1)), atol=1e-9)
     assert moved.score == unrefined.score and moved.n_iter == unrefined.n_iter + 1
@@ -369,19 +371,17 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
         DRMF.load(broken)
 
 
-def test_bad_cascade_settings_are_config_errors() -> None:
-    with pytest.raises(ConfigError, match="fine_stages"):
-        load_config(DRMFConfig, "drmf", None, ["cascade.fine_stages=5"])
-    with pytest.raises(ConfigError, match="fine_step"):
-        load_config(DRMFConfig, "drmf", None, ["cascade.fine_step=4"])
-    with pytest.raises(ConfigError, match="temperature"):
-        load_config(DRMFConfig, "drmf", None, ["views.temperature=0"])
-    with pytest.raises(ConfigError, match="yaw_pool_px"):
-        load_config(DRMFConfig, "drmf", None, ["views.yaw_pool_px=200"])
-    with pytest.raises(ConfigError, match="not one of"):
-        load_config(DRMFConfig, "drmf", None, ["views.combine=median"])
-    with pytest.raises(ConfigError, match="refine"):
-        load_config(DRMFConfig, "drmf", None, ["refine.n_stages=-1"])
+@pytest.mark.parametrize(("setting", "message"), [
+    ("cascade.fine_stages=5", "fine_stages"),
+    ("cascade.fine_step=4", "fine_step"),
+    ("views.temperature=0", "temperature"),
+    ("views.yaw_pool_px=200", "yaw_pool_px"),
+    ("views.combine=median", "not one of"),
+    ("refine.n_stages=-1", "refine"),
+])
+def test_bad_cascade_settings_are_config_errors(setting: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        load_config(DRMFConfig, "drmf", None, [setting])
 
 
 def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:

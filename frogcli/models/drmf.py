@@ -598,6 +598,16 @@ class DRMF:
                 [M, [0.0, 0.0, 1.0]])
         return M
 
+    def image_points(self, points: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        """Canvas points ``(N, 2)`` of ``frame`` in the image (its frame's coordinates)."""
+        M = self._affine(frame)
+        return points @ M[:, :2].T + M[:, 2]
+
+    def canvas_points(self, points: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`image_points`."""
+        inverse = cv2.invertAffineTransform(self._affine(frame))
+        return points @ inverse[:, :2].T + inverse[:, 2]
+
     def _warp(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None
               ) -> np.ndarray:
         size = self.config.reference.canvas
@@ -823,11 +833,7 @@ class DRMF:
     def _result(self, p_canvas: np.ndarray, points: np.ndarray | None, frame: np.ndarray,
                 score: float, view: str, n_iter: int) -> FitResult:
         p = self.from_canvas(p_canvas, frame)
-        if points is None:
-            points = self.pdm_.project(p)
-        else:  # refined canvas points: the canvas-to-image map of the frame
-            M = self._affine(frame)
-            points = points @ M[:, :2].T + M[:, 2]
+        points = self.pdm_.project(p) if points is None else self.image_points(points, frame)
         return FitResult(points=points, pose_deg=np.degrees(p[1:4]),
                          score=score, view=view, n_iter=n_iter)
 
@@ -1202,8 +1208,7 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
         frames.append(model.init_params(box, 0.0, 0))
         fmap = model.features(images[s.image], frames[-1], s.flip_width)
         points[i] = model.pdm_.project(model.fit_canvas(fmap, box)[0])
-        inverse = cv2.invertAffineTransform(model._affine(frames[-1]))
-        truth[i] = s.points @ inverse[:, :2].T + inverse[:, 2]
+        truth[i] = model.canvas_points(s.points, frames[-1])
         descriptors[i] = point_descriptors(fmap, points[i], g)
         report("refinement fits", i + 1, len(jobs))
     # whitened per-landmark PCA of the descriptors at the fitted points
@@ -1283,9 +1288,7 @@ def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],
     for row, j in enumerate(chosen):
         s = members[j]
         p, fmap = _box_canvas(model, s, images)
-        M = np.vstack([model._affine(p), [0.0, 0.0, 1.0]])
-        ref_true = np.linalg.solve(M, np.hstack([s.points, np.ones((n_lm, 1))]).T).T[:, :2]
-        regions = gather_regions(fmap, ref_true, g)
+        regions = gather_regions(fmap, model.canvas_points(s.points, p), g)
         pos[row] = descriptors_at(regions, centre, g)[:, 0]
         picks = rng.choice(far, (n_lm, cfg.experts.n_negatives))
         nd = descriptors_at(regions, picks, g)           # (L, n_neg, dim)

@@ -81,5 +81,5 @@ def hog_map(gray: np.ndarray, cell: int = 4, n_bins: int = 9, clip: float = 0.4,
     energy = cv2.boxFilter(np.einsum("ijk,ijk->ij", cells, cells), -1, (2 * cell + 1, 2 * cell + 1),
                            normalize=True, borderType=cv2.BORDER_REFLECT)
     norm = np.sqrt(np.maximum(energy, 0.0) * n_bins) + np.float32(eps)
-    out = cells / norm[..., None]
+    out = np.divide(cells, norm[..., None], out=cells)  # in place: the box sums are not reused
     return np.minimum(out, np.float32(clip), out=out)

@@ -11,6 +11,8 @@ faces. The box is the tight landmark box (``--init gt-box``). Reported per face,
   patch-expert response maps ("responses"), PCA projection + regression ("regression"),
   the RLMS polish over all modes ("polish", ``rlms.polish_sigmas_px``), the free-landmark
   refinement ("refine", ``refine.n_stages``: descriptors at the points + one linear map per
+  stage), the stages in the canvas aligned to the refined points ("aligned",
+  ``refine.aligned_stages``: one more warp + dense HOG, then descriptors + a linear map per
   stage), and the rest (yaw estimate, initialisation, updates, scores, combining the views);
 - the share of the time spent in Python: cProfile ``tottime`` of frogcli's own frames (the
   interpreter plus inline numpy indexing / arithmetic) over the total, for the same fits;
@@ -85,6 +87,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
     model._maps = responses
     model.polish = polish
     model.refine = timed("refine", model.refine)
+    model.refine_aligned = timed("aligned", model.refine_aligned)
     for view in model.views_:
         view.update = timed("regression", updates[id(view)])
     t0 = time.perf_counter()
@@ -92,7 +95,7 @@ def _staged_fit(model: DRMF, gray: np.ndarray, box: tuple, clock: dict[str, floa
         model.fit(gray, box, "drmf")
     finally:
         clock["total"] += time.perf_counter() - t0
-        del model.features, model._maps, model.polish, model.refine
+        del model.features, model._maps, model.polish, model.refine, model.refine_aligned
         for view in model.views_:
             del view.update
 
@@ -129,8 +132,8 @@ def main() -> None:
         model.fit(gray, box)
     n = len(faces)
 
-    clock = dict.fromkeys(("features", "responses", "regression", "polish", "refine", "total"),
-                          0.0)
+    stages = ("features", "responses", "regression", "polish", "refine", "aligned", "total")
+    clock = dict.fromkeys(stages, 0.0)
     for gray, box in faces:
         _staged_fit(model, gray, box, clock)
     staged = clock.pop("total")

@@ -53,7 +53,7 @@ cascade:
   appearance_stages: 0
   fine_stages: 0
   fine_step: 1
-# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only one view goes on (0: the kept views all go to the end) and which (score: the best-scoring one; yaw: the one whose centre is nearest the yaw the best-scoring one estimates); initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters); keep: views fitted per face, those nearest the yaw a ridge regressor (weight yaw_ridge) estimates from the canvas HOG pooled over yaw_pool_px squares (0: all); combine: best (the best-scoring fit) or average (the fits' parameters weighted by softmax(score / temperature))
+# three view models by yaw: centres (deg; left, frontal, right), half width of each view's training range (deg), iterations after which only one view goes on (0: the kept views all go to the end) and which (score: the best-scoring one; yaw: the one whose centre is nearest the yaw the best-scoring one estimates); initial shape: box (the view's mean placed in the box) or learnt (least squares from the box's aspect ratio to the view's training parameters); keep: views fitted per face, those nearest the yaw a ridge regressor (weight yaw_ridge) estimates from the canvas HOG pooled over yaw_pool_px squares (0: all); combine: best (the best-scoring fit) or average (the fits' parameters weighted by softmax(score / temperature)); single_within_deg: a face whose estimated yaw is this near a view's centre is fitted with that view only; roll: a ridge (weight roll_ridge, same pooled HOG) estimates the face's roll from the box's canvas, learnt on each face and roll_copies copies rotated by up to roll_range_deg, and beyond roll_min_deg the canvas is rotated by it before fitting
 views:
   yaw_deg:
   - -30.0
@@ -68,6 +68,11 @@ views:
   temperature: 2.0
   yaw_pool_px: 8
   yaw_ridge: 0.1
+  single_within_deg: 5.0
+  roll_min_deg: 8.0
+  roll_ridge: 0.3
+  roll_copies: 2
+  roll_range_deg: 40.0
 # RLMS baseline: mean-shift kernel width per iteration (reference px), shape-prior weight (px^2); kernel widths (px) and shape-prior weight (px^2) of RLMS iterations over all modes that polish a DRMF fit ([]: none)
 rlms:
   sigmas_px:
@@ -80,7 +85,7 @@ rlms:
   polish_sigmas_px:
   - 2.0
   polish_reg: 2.0
-# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes)
+# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes); then aligned_stages more stages in a finer canvas aligned to the refined points (face size and canvas side px, HOG cell px), learnt also from augment copies of each fit moved by augment_scale times another fit's error (in-sample fits err less than fits of new faces)
 refine:
   n_stages: 1
   components: 24
@@ -93,6 +98,12 @@ refine:
   - 2.0
   n_fits: 2
   jitter: 0.03
+  aligned_stages: 2
+  aligned_face_size: 150.0
+  aligned_canvas: 190
+  aligned_cell: 4
+  augment: 2
+  augment_scale: 0.7
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:
   enabled: true

@@ -6,6 +6,7 @@ import copy
 import dataclasses
 from pathlib import Path
 
+import cv2
 import h5py
 import numpy as np
 import pytest
@@ -27,6 +28,7 @@ from frogcli.models.drmf import (
     train_drmf,
     update_target,
 )
+from frogcli.models.pdm import mirror_points
 from frogcli.synth.faces import render_face
 
 TINY = [
@@ -109,7 +111,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 5
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 6
         assert h5["yaw/coef"].shape == model.yaw_coef_.shape
     np.testing.assert_array_equal(back.yaw_coef_, model.yaw_coef_)
     with pytest.raises(Exception, match="exists"):
@@ -209,6 +211,7 @@ def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
     unpolished = DRMF(dataclasses.replace(fine.config, rlms=dataclasses.replace(
         fine.config.rlms, polish_sigmas_px=())))
     unpolished.pdm_, unpolished.views_, unpolished.refiner_ = fine.pdm_, fine.views_, fine.refiner_
+    unpolished.aligned_ = fine.aligned_
     image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
     box = landmark_box(pts)
     plain, shine = unpolished.fit(image, box), fine.fit(image, box)
@@ -294,7 +297,8 @@ def test_combine_averages_parameters_by_score(tiny) -> None:
     assert best.combine([a, b]) is b and model.combine([a]) is a
 
 
-def _saved_as_version(model: DRMF, version: int, path: Path, drop: str) -> Artefact:
+def _saved_as_version(model: DRMF, version: int, path: Path, drop: str | tuple[str, ...]
+                      ) -> Artefact:
     """Write ``model`` as a format-``version`` file without the arrays under ``drop``;
     returns the artefact written (to write further variants of it)."""
     art = model.to_artefact()
@@ -322,14 +326,22 @@ def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) 
         DRMF.load(broken)
 
 
+def _as_format_4(model: DRMF) -> DRMF:
+    """The model as a format-4 file loads: no refinement, no roll, ``views.keep`` views."""
+    plain = copy.copy(model)
+    plain.refiner_, plain.aligned_, plain.roll_coef_ = None, [], None
+    plain.config = dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, single_within_deg=0.0))
+    return plain
+
+
 def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_the_pdm(
         tiny, tmp_path: Path) -> None:
     model, test, _ = tiny
     r = model.refiner_
     assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
     assert len(model.metrics_["refine"]["rmse_px"]) == 2
-    plain = copy.copy(model)  # the same model without the refinement
-    plain.refiner_ = None
+    plain = _as_format_4(model)  # the same model without the refinement (either kind)
     # it helps on held-out faces (on these every one of the ten improves, 3.0 -> 2.1 %)
     errors = {"refined": [], "unrefined": []}
     for rec in test:
@@ -359,9 +371,9 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
                                   plain.fit(image, box, "rlms").points)
     # a version-4 file has no refinement: its fit is the PDM's
     old = tmp_path / "v4.h5"
-    art = _saved_as_version(model, 4, old, "refine/")
+    art = _saved_as_version(model, 4, old, ("refine/", "roll/"))
     v4 = DRMF.load(old)
-    assert v4.refiner_ is None and v4.config.refine.n_stages == 0
+    assert v4.refiner_ is None and v4.config.refine.n_stages == 0 and v4.aligned_ == []
     np.testing.assert_allclose(v4.fit(image, box).points, unrefined.points, atol=1e-6)
     # a version-5 file without its refinement arrays is incomplete
     art.format_version = 5
@@ -371,6 +383,118 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
         DRMF.load(broken)
 
 
+def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
+        tiny, tmp_path: Path) -> None:
+    model, test, _ = tiny
+    cfg = model.config.refine
+    assert len(model.aligned_) == cfg.aligned_stages == 2
+    for r in model.aligned_:
+        assert r.mean.shape == (68, model.aligned_geometry.dim)
+        assert r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
+    aligned = model.metrics_["refine"]["aligned"]
+    assert len(aligned["rmse_px"]) == 3
+    assert aligned["n_samples"] == (1 + cfg.augment) * cfg.n_fits * 72  # 36 faces + mirrors
+    coarse = copy.copy(model)  # only the refinement in the box's canvas
+    coarse.aligned_ = []
+    # it helps on held-out faces
+    errors = {"aligned": [], "coarse only": []}
+    for rec in test:
+        img, rec_box = read_image(rec.image_path, gray=True), landmark_box(rec.points)
+        errors["aligned"].append(_nme(model.fit(img, rec_box).points, rec.points))
+        errors["coarse only"].append(_nme(coarse.fit(img, rec_box).points, rec.points))
+    assert np.mean(errors["aligned"]) < np.mean(errors["coarse only"]), errors
+    image = read_image(test[0].image_path, gray=True)
+    box = landmark_box(test[0].points)
+    before = coarse.fit(image, box)
+    # a stage that only moves every point 2 px right in the aligned canvas: the image moves
+    # by the canvas's scale and rotation (the similarity of the mean onto the points)
+    r = model.aligned_[0]
+    shifted = copy.copy(model)
+    shifted.aligned_ = [dataclasses.replace(r, weights=np.zeros_like(r.weights),
+                                            bias=np.tile([2.0, 0.0], (1, 68)))]
+    moved = shifted.fit(image, box)
+    frame = model.pdm_.similarity_init(before.points, n_modes=0)
+    step = 2.0 * frame[0] / cfg.aligned_face_size * np.array([np.cos(frame[3]),
+                                                              np.sin(frame[3])])
+    np.testing.assert_allclose(moved.points - before.points, np.tile(step, (68, 1)),
+                               atol=1e-9)
+    assert moved.score == before.score and moved.n_iter == before.n_iter + 1
+    # a mirrored training sample reads the mirror of the image
+    width = image.shape[1]
+    mirrored = mirror_points(before.points, width)
+    np.testing.assert_allclose(model.refine_aligned(image, mirrored, flip_width=width),
+                               model.refine_aligned(np.ascontiguousarray(image[:, ::-1]),
+                                                    mirrored), atol=1e-3)
+    # a version-5 file has no aligned stages; a version-6 file without them is incomplete
+    old = tmp_path / "v5.h5"
+    art = _saved_as_version(model, 5, old, ("refine/aligned/", "roll/"))
+    v5 = DRMF.load(old)
+    assert v5.aligned_ == [] and v5.config.refine.aligned_stages == 0
+    assert v5.roll_coef_ is None and v5.config.views.single_within_deg == 0
+    legacy = _as_format_4(model)
+    legacy.refiner_ = model.refiner_
+    np.testing.assert_allclose(v5.fit(image, box).points, legacy.fit(image, box).points,
+                               atol=1e-6)
+    art.format_version = 6
+    broken = tmp_path / "v6.h5"
+    write_artefact(broken, art)
+    with pytest.raises(ArtefactError, match="incomplete"):
+        DRMF.load(broken)
+
+
+def test_a_large_estimated_roll_rotates_the_canvas_about_the_box_centre(tiny) -> None:
+    model, test, _ = tiny
+    image = read_image(test[0].image_path, gray=True)
+    box = np.array(landmark_box(test[0].points))
+    centre = box[:2] + box[2:] / 2
+    fixed = copy.copy(model)  # a regressor that always says 20 deg
+    fixed.roll_coef_ = np.zeros_like(model.roll_coef_)
+    fixed.roll_intercept_ = np.radians(20.0)
+    upright, _ = fixed.box_canvas(image, box, upright=True)
+    frame, fmap = fixed.box_canvas(image, box)
+    assert upright[3] == 0 and frame[3] == pytest.approx(np.radians(20.0))
+    assert frame[0] == upright[0]
+    np.testing.assert_allclose(fixed.canvas_points(centre[None], frame),
+                               fixed.canvas_points(centre[None], upright), atol=1e-9)
+    np.testing.assert_array_equal(fmap, fixed.features(image, frame))
+    fixed.roll_intercept_ = np.radians(5.0)  # within views.roll_min_deg: stays upright
+    assert fixed.box_canvas(image, box)[0][3] == 0
+    # the mean shape stays the mean in the (upright) box
+    np.testing.assert_array_equal(fixed.fit(image, box, "mean-shape").points,
+                                  model.fit(image, box, "mean-shape").points)
+    # the learnt regressor reads the roll of rotated faces (better than "upright")
+    rng = np.random.default_rng(3)
+    errors, truth = [], []
+    for rec in test:
+        img = read_image(rec.image_path, gray=True)
+        angle = rng.uniform(-30.0, 30.0)
+        c = rec.points.mean(axis=0)
+        M = cv2.getRotationMatrix2D((float(c[0]), float(c[1])), -angle, 1.0)  # +angle in y-down
+        rotated = cv2.warpAffine(img, M, img.shape[::-1], borderMode=cv2.BORDER_REPLICATE)
+        pts = rec.points @ M[:, :2].T + M[:, 2]
+        roll = model.pdm_.fit(pts, reg=1e-5, yaw_starts=(-0.6, 0.0, 0.6), n_iter=15)[3]
+        frame = model.init_params(landmark_box(pts), 0.0, 0)
+        errors.append(abs(model.estimate_roll(model.features(rotated, frame)) - roll))
+        truth.append(abs(roll))
+    assert np.mean(errors) < 0.6 * np.mean(truth), (np.degrees(errors), np.degrees(truth))
+
+
+def test_a_yaw_near_a_view_centre_fits_that_view_only(tiny) -> None:
+    model, _, _ = tiny
+    fmap = np.zeros((model.config.reference.canvas,) * 2 + (9,), np.float32)
+    fixed = copy.copy(model)
+    fixed.yaw_coef_ = np.zeros_like(model.yaw_coef_)
+    fixed.yaw_intercept_ = np.radians(3.0)
+    assert fixed.config.views.single_within_deg == 5.0
+    assert [v.name for v in fixed.kept_views(fmap)] == ["frontal"]
+    fixed.yaw_intercept_ = np.radians(12.0)
+    assert [v.name for v in fixed.kept_views(fmap)] == ["frontal", "right"]
+    fixed.yaw_intercept_ = np.radians(3.0)
+    fixed.config = dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, single_within_deg=0.0))
+    assert len(fixed.kept_views(fmap)) == 2
+
+
 @pytest.mark.parametrize(("setting", "message"), [
     ("cascade.fine_stages=5", "fine_stages"),
     ("cascade.fine_step=4", "fine_step"),
@@ -378,6 +502,9 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     ("views.yaw_pool_px=200", "yaw_pool_px"),
     ("views.combine=median", "not one of"),
     ("refine.n_stages=-1", "refine"),
+    ("refine.aligned_canvas=100", "aligned_canvas"),
+    ("refine.augment=-1", "augment"),
+    ("views.roll_range_deg=120", "roll_range_deg"),
 ])
 def test_bad_cascade_settings_are_config_errors(setting: str, message: str) -> None:
     with pytest.raises(ConfigError, match=message):

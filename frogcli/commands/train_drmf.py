@@ -95,12 +95,23 @@ def register(app: typer.Typer) -> None:
         rows.append(("yaw regressor", f"{yaw['n_samples']} samples, mean error "
                      f"{yaw['train_mae_deg']:.1f} deg (training; chooses "
                      f"{model.config.views.keep or 'all'} views per face)"))
+        roll = metrics.get("roll_regressor")
+        if roll:
+            rows.append(("roll regressor", f"{roll['n_samples']} samples, mean error "
+                         f"{roll['train_mae_deg']:.1f} deg (training; rotates the canvas "
+                         f"beyond {model.config.views.roll_min_deg:g} deg)"))
         refine = metrics.get("refine") or {}
-        if refine:
+        if "rmse_px" in refine:
             rmse = refine["rmse_px"]
             rows.append(("refinement", f"{len(rmse) - 1} stage(s) on {refine['n_samples']} "
                          f"DRMF fits, RMSE {rmse[0]:.2f} -> {rmse[-1]:.2f} px (canvas, "
                          "training)"))
+        aligned = refine.get("aligned")
+        if aligned:
+            rmse = aligned["rmse_px"]
+            rows.append(("aligned refinement", f"{len(rmse) - 1} stage(s) on "
+                         f"{aligned['n_samples']} fits and moved copies, RMSE {rmse[0]:.2f} "
+                         f"-> {rmse[-1]:.2f} px (aligned canvas, training fits)"))
         rows.append(("detector", "stored" if model.detector is not None else "none"))
         if val_list is not None:
             rows.append(("held out", f"{len(held)} faces listed in {val_list}"))

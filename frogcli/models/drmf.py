@@ -68,11 +68,13 @@ from frogcli.models.patch_experts import (
 from frogcli.models.pdm import N_RIGID, PDM, mirror_points
 
 FORMAT = "drmf"
-FORMAT_VERSION = 5  # 2: per-stage appearance inputs (version 1 files read as response-only);
+FORMAT_VERSION = 6  # 2: per-stage appearance inputs (version 1 files read as response-only);
 # 3: learnt initial parameters per view (older files start from the mean placed in the box)
 # and fine stages (maps at a finer step, their own response dictionary); 4: the yaw
 # regressor that chooses the views to fit (older files fit every view, the best score wins);
-# 5: the free-landmark refinement stages (older files end with the PDM fit)
+# 5: the free-landmark refinement stages (older files end with the PDM fit); 6: refinement
+# stages in the canvas aligned to the refined points, the roll regressor and one view for a
+# yaw near a view's centre (older files have none and keep views.keep views)
 VIEW_NAMES = ("left", "frontal", "right")
 FITTERS = ("drmf", "rlms", "mean-shape")
 DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
@@ -165,7 +167,20 @@ class ViewsConfig:
     regressor (weight ``yaw_ridge``) estimates from the canvas HOG pooled over
     ``yaw_pool_px`` squares (0: all views). ``combine``: what the fits that reach the end
     give (``"best"``: the best-scoring fit; ``"average"``: their parameters weighted by the
-    softmax of score / ``temperature``)."""
+    softmax of score / ``temperature``). ``single_within_deg``: a face whose estimated yaw is
+    this near a view's centre is fitted with that view only (about half the time of two
+    views; on the validation faces 5 deg fits 73 of 191 faces with one view: 2.4 ms/face
+    less on average, for 0.03 points more inter-pupil NME, 5.57 against 5.54 %).
+
+    Roll: the box is upright, but the cascade learnt to undo only ``cascade.rotation_deg`` of
+    in-plane rotation. A ridge regressor (weight ``roll_ridge``, the same pooled canvas HOG as
+    the yaw's) estimates the face's roll from the box's canvas; beyond ``roll_min_deg`` the
+    canvas is rotated by it about the box centre (one more features pass) before fitting. It
+    learns from every training face's canvas and ``roll_copies`` copies of the face rotated
+    by up to ``roll_range_deg`` (uniform), each in the tight box of the rotated face. On the
+    validation faces it errs by 3.7 deg on average (6.0 for "always upright"), rotates 47 of
+    191 canvases, and the fits improve from 5.75 to 5.57 % inter-pupil NME (one face that
+    leant 25 deg went from 41 % to 7 %)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0
@@ -177,6 +192,11 @@ class ViewsConfig:
     temperature: float = 2.0
     yaw_pool_px: int = 8
     yaw_ridge: float = 0.1
+    single_within_deg: float = 5.0
+    roll_min_deg: float = 8.0
+    roll_ridge: float = 0.3
+    roll_copies: int = 2
+    roll_range_deg: float = 40.0
 
 
 @dataclass(frozen=True)
@@ -208,6 +228,16 @@ class RefineConfig:
     and 0.06 7.31 % (it learns to undo larger errors than it meets); fitted from detector
     boxes, jitter 0 made the fits worse than no refinement (inter-ocular 6.32 % against
     5.90 %) and 0.03 better (5.75 %): 0.03 serves both.
+
+    Then ``aligned_stages`` stages of the same kind read a second, finer canvas: the image
+    warped by the similarity that places the frontal mean on the refined points, at
+    ``aligned_face_size`` px in an ``aligned_canvas`` px square, HOG cells of
+    ``aligned_cell`` px (the box's canvas has the reference size and the experts' cells).
+    Each stage has its own descriptor PCA. They learn from the same fits, refined, and from
+    ``augment`` copies of each whose points are moved by ``augment_scale`` times another
+    fit's error: the training faces' fits are in-sample and err less than fits of new faces
+    (RMSE 4.3 against 5.3 px in the aligned canvas), so without the copies the stages learn
+    too small moves and a too weak regularisation.
     """
 
     n_stages: int = 1
@@ -216,6 +246,12 @@ class RefineConfig:
     alphas: tuple[float, ...] = (0.1, 0.2, 0.5, 1.0, 2.0)
     n_fits: int = 2
     jitter: float = 0.03
+    aligned_stages: int = 2
+    aligned_face_size: float = 150.0
+    aligned_canvas: int = 190
+    aligned_cell: int = 4
+    augment: int = 2
+    augment_scale: float = 0.7
 
 
 @dataclass(frozen=True)
@@ -260,11 +296,21 @@ class DRMFConfig:
         if v.keep < 0 or v.select_after < 0 or v.temperature <= 0 or v.yaw_ridge <= 0:
             raise ConfigError("views: keep and select_after must be >= 0, temperature and "
                               "yaw_ridge > 0")
+        if (v.single_within_deg < 0 or v.roll_min_deg < 0 or v.roll_ridge <= 0
+                or v.roll_copies < 0 or not 0 <= v.roll_range_deg <= 90):
+            raise ConfigError("views: single_within_deg, roll_min_deg and roll_copies must be "
+                              ">= 0, roll_ridge > 0, roll_range_deg in [0, 90]")
         r = self.refine
         if (r.n_stages < 0 or r.components < 1 or r.shape_weight < 0 or r.n_fits < 1
                 or r.jitter < 0 or not r.alphas or min(r.alphas) <= 0):
             raise ConfigError("refine: n_stages must be >= 0, components and n_fits >= 1, "
                               "shape_weight and jitter >= 0, alphas positive")
+        if (r.aligned_stages < 0 or r.aligned_face_size < 8 or r.aligned_cell < 1
+                or r.aligned_canvas < r.aligned_face_size or r.augment < 0
+                or r.augment_scale < 0):
+            raise ConfigError("refine: aligned_stages and augment must be >= 0, "
+                              "aligned_face_size >= 8, aligned_canvas >= aligned_face_size, "
+                              "aligned_cell >= 1, augment_scale >= 0")
         if not 1 <= v.yaw_pool_px <= self.reference.canvas // 2:
             raise ConfigError(f"views.yaw_pool_px {v.yaw_pool_px}: expected 1 .. "
                               f"{self.reference.canvas // 2} (half the canvas)")
@@ -502,6 +548,35 @@ class Refiner:
         x = self.inputs(point_descriptors(fmap, points, geometry), points)
         return points + (x @ self.weights[stage] + self.bias[stage]).reshape(points.shape)
 
+    def to_arrays(self, prefix: str) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+        """The artefact arrays (keys under ``prefix``) and their units."""
+        arrays = {prefix + "mean": self.mean, prefix + "components": self.components,
+                  prefix + "shape_mean": self.shape_mean,
+                  prefix + "shape_scale": np.array(self.shape_scale),
+                  prefix + "weights": self.weights, prefix + "bias": self.bias}
+        units = {prefix + "shape_mean": "canvas px", prefix + "shape_scale": "canvas px",
+                 prefix + "weights": "canvas px per input", prefix + "bias": "canvas px"}
+        return arrays, units
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str, n_points: int, dim: int,
+                    n_stages: int) -> Refiner:
+        """Read :meth:`to_arrays`; ValueError (KeyError if missing) unless the arrays match
+        ``n_points`` landmarks, descriptors of ``dim`` and ``n_stages`` stages."""
+        r = cls(mean=np.asarray(arrays[prefix + "mean"], np.float32),
+                components=np.asarray(arrays[prefix + "components"], np.float32),
+                shape_mean=np.asarray(arrays[prefix + "shape_mean"], np.float64),
+                shape_scale=float(arrays[prefix + "shape_scale"]),
+                weights=np.asarray(arrays[prefix + "weights"], np.float64),
+                bias=np.asarray(arrays[prefix + "bias"], np.float64))
+        n_in = r.components.shape[0] * r.components.shape[1] + 2 * n_points
+        if (r.mean.shape != (n_points, dim) or r.components.shape[0] != n_points
+                or r.weights.shape != (n_stages, n_in, 2 * n_points)
+                or r.bias.shape != (n_stages, 2 * n_points)):
+            raise ValueError(f"the {prefix.rstrip('/')} arrays do not match the landmarks, "
+                             "the descriptor and the refine stages")
+        return r
+
 
 # ------------------------------------------------------------------------------- geometry
 def _r2(angle: float) -> np.ndarray:
@@ -563,6 +638,13 @@ class DRMF:
     refiner_ : Refiner or None
         The free-landmark refinement of a DRMF fit (None without refinement stages or in
         models before format 5).
+    roll_coef_ : (D,) float64 or None
+        Ridge regressor from :func:`yaw_features` of the box's canvas to the face's roll
+        (radians), with ``roll_intercept_``; None in models before format 6 (the canvas stays
+        upright).
+    aligned_ : list of Refiner
+        One single-stage refiner per refinement stage in the aligned canvas (see
+        ``refine.aligned_stages``; none in models before format 6).
     detector : FaceDetector or None
         Maps OpenCV detections to tight landmark boxes (None when trained without).
     provenance_, metrics_ : dict
@@ -571,9 +653,12 @@ class DRMF:
     def __init__(self, config: DRMFConfig | None = None) -> None:
         self.config = config or DRMFConfig()
         self.refiner_: Refiner | None = None
+        self.aligned_: list[Refiner] = []
         self.detector: Any = None
         self.yaw_coef_: np.ndarray | None = None
         self.yaw_intercept_ = 0.0
+        self.roll_coef_: np.ndarray | None = None
+        self.roll_intercept_ = 0.0
         self.provenance_: dict[str, Any] = {}
         self.metrics_: dict[str, Any] = {}
 
@@ -586,11 +671,27 @@ class DRMF:
         if not hasattr(self, "views_"):
             raise NotFittedError("DRMF used before fit or load: " + _HINT)
 
-    def _affine(self, p: np.ndarray, flip_width: int | None = None) -> np.ndarray:
-        """(2, 3) map from reference-canvas pixels to image pixels for parameters ``p``."""
+    @property
+    def aligned_size(self) -> tuple[float, int]:
+        """Face size and canvas side (px) of the aligned canvas (``refine.aligned_*``)."""
+        r = self.config.refine
+        return r.aligned_face_size, r.aligned_canvas
+
+    @property
+    def aligned_geometry(self) -> PatchGeometry:
+        """The descriptor layout read in the aligned canvas: the experts' descriptor with
+        ``refine.aligned_cell`` px cells."""
+        cell = self.config.refine.aligned_cell
+        return dataclasses.replace(self.geometry, cell=cell, step=cell)
+
+    def _affine(self, p: np.ndarray, flip_width: int | None = None,
+                size: tuple[float, int] | None = None) -> np.ndarray:
+        """(2, 3) map from canvas pixels to image pixels for parameters ``p``: the reference
+        canvas, or the canvas of ``size`` (face size, canvas side)."""
         ref = self.config.reference
-        c = (ref.canvas - 1) / 2.0
-        A = (p[0] / ref.face_size) * _r2(p[3])
+        face, side = size or (ref.face_size, ref.canvas)
+        c = (side - 1) / 2.0
+        A = (p[0] / face) * _r2(p[3])
         b = p[4:6] - A @ np.array([c, c])
         M = np.hstack([A, b[:, None]])
         if flip_width is not None:  # the sample lives in the mirrored image
@@ -598,22 +699,37 @@ class DRMF:
                 [M, [0.0, 0.0, 1.0]])
         return M
 
-    def image_points(self, points: np.ndarray, frame: np.ndarray) -> np.ndarray:
-        """Canvas points ``(N, 2)`` of ``frame`` in the image (its frame's coordinates)."""
-        M = self._affine(frame)
+    def image_points(self, points: np.ndarray, frame: np.ndarray,
+                     size: tuple[float, int] | None = None) -> np.ndarray:
+        """Canvas points ``(N, 2)`` of ``frame`` (and ``size``, as in :meth:`_affine`) in the
+        image (its frame's coordinates)."""
+        M = self._affine(frame, size=size)
         return points @ M[:, :2].T + M[:, 2]
 
-    def canvas_points(self, points: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    def canvas_points(self, points: np.ndarray, frame: np.ndarray,
+                      size: tuple[float, int] | None = None) -> np.ndarray:
         """Inverse of :meth:`image_points`."""
-        inverse = cv2.invertAffineTransform(self._affine(frame))
+        inverse = cv2.invertAffineTransform(self._affine(frame, size=size))
         return points @ inverse[:, :2].T + inverse[:, 2]
 
-    def _warp(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None
-              ) -> np.ndarray:
-        size = self.config.reference.canvas
-        return cv2.warpAffine(gray, self._affine(frame, flip_width), (size, size),
+    def _warp(self, gray: np.ndarray, frame: np.ndarray, flip_width: int | None = None,
+              size: tuple[float, int] | None = None) -> np.ndarray:
+        side = (size or (0.0, self.config.reference.canvas))[1]
+        return cv2.warpAffine(gray, self._affine(frame, flip_width, size), (side, side),
                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_REPLICATE)
+
+    def aligned_canvas(self, gray: np.ndarray, points: np.ndarray,
+                       flip_width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The aligned canvas of image points ``(68, 2)``: the frame of the similarity that
+        places the frontal mean on them, and the image warped to it (:attr:`aligned_size`)."""
+        frame = self.pdm_.similarity_init(points, n_modes=0)
+        return frame, self._warp(gray, frame, flip_width, self.aligned_size)
+
+    def aligned_map(self, canvas: np.ndarray) -> np.ndarray:
+        """Dense HOG map of an aligned canvas (``refine.aligned_cell`` px cells)."""
+        g = self.aligned_geometry
+        return hog_map(canvas, cell=g.cell, n_bins=g.n_bins)
 
     def _hog(self, canvas: np.ndarray) -> np.ndarray:
         g = self.geometry
@@ -688,7 +804,8 @@ class DRMF:
         """Fit the 68 landmarks of the face in ``box``.
 
         The image is warped once to the canvas of the box (the frontal mean in the box
-        appears at the reference size); every view and iteration reads that HOG map.
+        appears at the reference size; rotated by the estimated roll if it is large, see
+        :meth:`box_canvas`); every view and iteration reads that HOG map.
 
         Parameters
         ----------
@@ -707,7 +824,8 @@ class DRMF:
             The fits of the views kept for the box (:meth:`kept_views`) combined at the end
             (:meth:`combine`; ``view`` is the best-scoring one), or the view chosen after
             ``views.select_after`` iterations (:meth:`select_view`), polished and (DRMF
-            only) refined (:meth:`refine`; the pose and score are the PDM fit's);
+            only) refined (:meth:`refine`, then :meth:`refine_aligned`; the pose and score
+            are the PDM fit's);
             ``"mean-shape"``: the frontal view.
         """
         self._check()
@@ -716,10 +834,34 @@ class DRMF:
         box = np.asarray(box, np.float64).ravel()
         if box.shape != (4,) or not np.isfinite(box).all() or box[2] <= 1 or box[3] <= 1:
             raise DataError(f"face box {box.tolist()}: expected (x, y, w, h) with w, h > 1")
-        frame = self.init_params(box, 0.0, 0)
-        fmap = self.features(_gray(image), frame)
+        gray = _gray(image)
+        frame, fmap = self.box_canvas(gray, box, upright=fitter == "mean-shape")
         p, points, score, view, n_iter = self.fit_canvas(fmap, box, fitter)
-        return self._result(p, points, frame, score, view, n_iter)
+        result = self._result(p, points, frame, score, view, n_iter)
+        if fitter != "drmf" or not self.aligned_:
+            return result
+        return dataclasses.replace(result, points=self.refine_aligned(gray, result.points),
+                                   n_iter=n_iter + len(self.aligned_))
+
+    def box_canvas(self, gray: np.ndarray, box: Sequence[float], flip_width: int | None = None,
+                   upright: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The canvas a box is fitted in: its frame and HOG map (the "features" stage).
+
+        The frontal mean placed in the box appears at the reference size; if the roll that
+        :meth:`estimate_roll` reads from that canvas exceeds ``views.roll_min_deg`` (and not
+        ``upright``), the canvas is rotated by it about the box centre and computed again.
+        ``flip_width``: the box is in the mirrored image (as in :meth:`features`).
+        """
+        box = np.asarray(box, np.float64)
+        frame = self.init_params(box, 0.0, 0)
+        fmap = self.features(gray, frame, flip_width)
+        roll = np.nan if upright else self.estimate_roll(fmap)
+        if not abs(roll) > np.radians(self.config.views.roll_min_deg):  # NaN: no regressor
+            return frame, fmap
+        centre = box[:2] + box[2:] / 2.0
+        frame[3] = roll
+        frame[4:6] = centre + _r2(roll) @ (frame[4:6] - centre)
+        return frame, self.features(gray, frame, flip_width)
 
     def fit_canvas(self, fmap: np.ndarray, box: np.ndarray, fitter: str = "drmf"
                    ) -> tuple[np.ndarray, np.ndarray | None, float, str, int]:
@@ -778,6 +920,19 @@ class DRMF:
             points = self.refiner_.step(fmap, points, self.geometry, stage)
         return points
 
+    def refine_aligned(self, gray: np.ndarray, points: np.ndarray,
+                       flip_width: int | None = None) -> np.ndarray:
+        """Image points ``(68, 2)`` moved by every stage in their aligned canvas
+        (``aligned_``; ``flip_width``: of the mirrored image, as in :meth:`features`)."""
+        if not self.aligned_:
+            return points
+        frame, canvas = self.aligned_canvas(gray, points, flip_width)
+        fmap, size = self.aligned_map(canvas), self.aligned_size
+        moved = self.canvas_points(points, frame, size)
+        for refiner in self.aligned_:
+            moved = refiner.step(fmap, moved, self.aligned_geometry, 0)
+        return self.image_points(moved, frame, size)
+
     def estimate_yaw(self, fmap: np.ndarray) -> float:
         """The face's yaw (radians) estimated from the HOG map of its box's canvas (see
         ``yaw_coef_``); NaN for a model without the regressor."""
@@ -786,15 +941,27 @@ class DRMF:
         x = yaw_features(fmap, self.config.views.yaw_pool_px)
         return float(x @ self.yaw_coef_ + self.yaw_intercept_)
 
+    def estimate_roll(self, fmap: np.ndarray) -> float:
+        """The face's roll (radians, the PDM's ``rz``) estimated from the HOG map of its
+        box's canvas (see ``roll_coef_``); NaN for a model without the regressor."""
+        if self.roll_coef_ is None:
+            return float("nan")
+        x = yaw_features(fmap, self.config.views.yaw_pool_px)
+        return float(x @ self.roll_coef_ + self.roll_intercept_)
+
     def kept_views(self, fmap: np.ndarray) -> list[ViewModel]:
         """The views fitted to the face of this canvas HOG map: the ``views.keep`` whose
         centres are nearest :meth:`estimate_yaw`, in model order (all of them with keep 0,
-        at least as many as views, or no regressor)."""
+        at least as many as views, or no regressor); only the nearest if it is within
+        ``views.single_within_deg``."""
         keep = self.config.views.keep
         if not keep or keep >= len(self.views_) or self.yaw_coef_ is None:
             return list(self.views_)
         yaw = self.estimate_yaw(fmap)
-        order = np.argsort([abs(v.yaw - yaw) for v in self.views_], kind="stable")
+        distance = np.array([abs(v.yaw - yaw) for v in self.views_])
+        order = np.argsort(distance, kind="stable")
+        if distance[order[0]] < np.radians(self.config.views.single_within_deg):
+            keep = 1
         return [self.views_[i] for i in sorted(order[:keep])]
 
     def combine(self, states: list[_FitState]) -> _FitState:
@@ -916,16 +1083,17 @@ class DRMF:
             arrays["yaw/intercept"] = np.array(self.yaw_intercept_)
             units["yaw/coef"] = "rad per unit of the normalised pooled canvas HOG"
             units["yaw/intercept"] = "rad"
-        if self.refiner_ is not None:
-            r = self.refiner_
-            arrays.update({"refine/mean": r.mean, "refine/components": r.components,
-                           "refine/shape_mean": r.shape_mean,
-                           "refine/shape_scale": np.array(r.shape_scale),
-                           "refine/weights": r.weights, "refine/bias": r.bias})
-            units["refine/shape_mean"] = "canvas px"
-            units["refine/shape_scale"] = "canvas px"
-            units["refine/weights"] = "canvas px per input"
-            units["refine/bias"] = "canvas px"
+        if self.roll_coef_ is not None:
+            arrays["roll/coef"] = self.roll_coef_
+            arrays["roll/intercept"] = np.array(self.roll_intercept_)
+            units["roll/coef"] = "rad per unit of the normalised pooled canvas HOG"
+            units["roll/intercept"] = "rad"
+        refiners = [("refine/", self.refiner_)] if self.refiner_ is not None else []
+        refiners += [(f"refine/aligned/{k}/", r) for k, r in enumerate(self.aligned_)]
+        for prefix, refiner in refiners:
+            more, more_units = refiner.to_arrays(prefix)
+            arrays.update(more)
+            units.update(more_units)
         if self.detector is not None:
             for key, value in self.detector.to_arrays().items():
                 arrays[f"detector/{key}"] = value
@@ -964,6 +1132,10 @@ class DRMF:
             if art.format_version < 5:  # the PDM fit is the result
                 config = dataclasses.replace(config, refine=dataclasses.replace(
                     config.refine, n_stages=0))
+            if art.format_version < 6:  # no aligned stages, one view only by keep
+                config = dataclasses.replace(
+                    config, refine=dataclasses.replace(config.refine, aligned_stages=0),
+                    views=dataclasses.replace(config.views, single_within_deg=0.0))
             model = cls(config)
             a = art.arrays
             model.pdm_ = PDM.from_arrays(a, "pdm/")
@@ -1017,21 +1189,19 @@ class DRMF:
                 side = config.reference.canvas // config.views.yaw_pool_px
                 if model.yaw_coef_.shape != (side * side * geometry.n_bins,):
                     raise ValueError("yaw/coef does not match the canvas and yaw_pool_px")
+            if art.format_version >= 6:
+                model.roll_coef_ = np.asarray(a["roll/coef"], np.float64)
+                model.roll_intercept_ = float(a["roll/intercept"])
+                if model.roll_coef_.shape != model.yaw_coef_.shape:
+                    raise ValueError("roll/coef does not match the canvas and yaw_pool_px")
+            n_lm = model.pdm_.n_points
             if config.refine.n_stages:
-                model.refiner_ = Refiner(
-                    mean=np.asarray(a["refine/mean"], np.float32),
-                    components=np.asarray(a["refine/components"], np.float32),
-                    shape_mean=np.asarray(a["refine/shape_mean"], np.float64),
-                    shape_scale=float(a["refine/shape_scale"]),
-                    weights=np.asarray(a["refine/weights"], np.float64),
-                    bias=np.asarray(a["refine/bias"], np.float64))
-                r, n_lm = model.refiner_, model.pdm_.n_points
-                n_in = r.components.shape[0] * r.components.shape[1] + 2 * n_lm
-                if (r.mean.shape != (n_lm, geometry.dim) or r.components.shape[0] != n_lm
-                        or r.weights.shape != (config.refine.n_stages, n_in, 2 * n_lm)
-                        or r.bias.shape != (config.refine.n_stages, 2 * n_lm)):
-                    raise ValueError("the refine arrays do not match the landmarks, the "
-                                     "descriptor and refine.n_stages")
+                model.refiner_ = Refiner.from_arrays(a, "refine/", n_lm, geometry.dim,
+                                                     config.refine.n_stages)
+            model.aligned_ = [
+                Refiner.from_arrays(a, f"refine/aligned/{k}/", n_lm,
+                                    model.aligned_geometry.dim, 1)
+                for k in range(config.refine.aligned_stages)]
             det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
             if det:
                 from frogcli.pipelines.face_detect import FaceDetector
@@ -1143,6 +1313,7 @@ def train_drmf(records: Sequence[Any], config: DRMFConfig | None = None,
 
     metrics: dict[str, Any] = {"pdm_modes": model.pdm_.n_modes, "views": {}}
     metrics["yaw_regressor"] = _fit_yaw_regressor(model, samples, images, yaws, report)
+    metrics["roll_regressor"] = _fit_roll_regressor(model, samples, images, report)
     views = []
     half = np.radians(config.views.half_width_deg)
     for name, yaw_deg in zip(VIEW_NAMES, config.views.yaw_deg, strict=True):
@@ -1186,14 +1357,16 @@ def _box_canvas(model: DRMF, s: _Sample, images: list[np.ndarray]
 
 def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
                    rng: np.random.Generator, report: StageCallback) -> dict[str, Any]:
-    """Fit ``model.refiner_`` (see :class:`RefineConfig`) on DRMF fits of the training faces
-    from jittered tight boxes, fitted exactly as at test time (the views must be trained).
+    """Fit ``model.refiner_`` and ``model.aligned_`` (see :class:`RefineConfig`) on DRMF
+    fits of the training faces from jittered tight boxes, fitted exactly as at test time
+    (the views must be trained).
 
     Returns the refinement's metrics: samples, the RMSE (canvas pixels) of the fits and
-    after each stage, the ridge weight chosen per stage ({} without stages).
+    after each stage, the ridge weight chosen per stage, and the same for the aligned
+    stages under ``"aligned"`` ({} without stages).
     """
     cfg = model.config.refine
-    if not cfg.n_stages:
+    if not cfg.n_stages and not cfg.aligned_stages:
         return {}
     g, n_lm = model.geometry, model.pdm_.n_points
     jobs = [s for s in samples for _ in range(cfg.n_fits)]
@@ -1205,51 +1378,118 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
         x, y, w, h = landmark_box(s.points)
         d = rng.normal(0.0, cfg.jitter, 3)
         box = np.array([x + d[0] * w, y + d[1] * h, w * (1.0 + d[2]), h * (1.0 + d[2])])
-        frames.append(model.init_params(box, 0.0, 0))
-        fmap = model.features(images[s.image], frames[-1], s.flip_width)
+        frame, fmap = model.box_canvas(images[s.image], box, s.flip_width)
+        frames.append(frame)
         points[i] = model.pdm_.project(model.fit_canvas(fmap, box)[0])
         truth[i] = model.canvas_points(s.points, frames[-1])
         descriptors[i] = point_descriptors(fmap, points[i], g)
         report("refinement fits", i + 1, len(jobs))
-    # whitened per-landmark PCA of the descriptors at the fitted points
-    sub = descriptors[np.sort(rng.choice(len(jobs), min(len(jobs), 3000), replace=False))]
+    groups = np.array([s.image for s in jobs])
+    metrics: dict[str, Any] = {"n_samples": len(jobs)}
+    if cfg.n_stages:
+        model.refiner_ = _new_refiner(descriptors, points, cfg, rng)
+        rmse = [_point_rmse(points, truth)]
+        alphas = []
+        for stage in range(cfg.n_stages):
+            if stage:  # the points moved: descriptors from the canvas again
+                for i, s in enumerate(jobs):
+                    descriptors[i] = point_descriptors(
+                        model.features(images[s.image], frames[i], s.flip_width), points[i], g)
+                    report(f"refinement stage {stage + 1}", i + 1, len(jobs))
+            points, alpha = _refine_stage(model, model.refiner_, descriptors, points, truth,
+                                          groups)
+            rmse.append(_point_rmse(points, truth))
+            alphas.append(alpha)
+        metrics.update(rmse_px=[round(v, 3) for v in rmse], alphas=alphas)
+    del descriptors
+    if cfg.aligned_stages:
+        image_points = [model.image_points(p, f) for p, f in zip(points, frames, strict=True)]
+        metrics["aligned"] = _train_aligned(model, jobs, images, image_points, rng, report)
+    return metrics
+
+
+def _train_aligned(model: DRMF, jobs: list[_Sample], images: list[np.ndarray],
+                   points: list[np.ndarray], rng: np.random.Generator, report: StageCallback
+                   ) -> dict[str, Any]:
+    """Fit ``model.aligned_`` from the refined training fits ``points`` (image px) of
+    ``jobs``: each fit and ``refine.augment`` copies of it moved by ``refine.augment_scale``
+    times another fit's error, in the fit's aligned canvas. Returns the samples, the RMSE
+    (aligned canvas px) of the fits themselves before and after each stage and the ridge
+    weight chosen per stage."""
+    cfg, g = model.config.refine, model.aligned_geometry
+    size, n, n_lm = model.aligned_size, len(jobs), model.pdm_.n_points
+    canvases, start, truth = [], np.empty((n, n_lm, 2)), np.empty((n, n_lm, 2))
+    for i, s in enumerate(jobs):
+        frame, canvas = model.aligned_canvas(images[s.image], points[i], s.flip_width)
+        canvases.append(canvas)
+        start[i] = model.canvas_points(points[i], frame, size)
+        truth[i] = model.canvas_points(s.points, frame, size)
+        report("aligned canvases", i + 1, n)
+    owner = np.tile(np.arange(n), 1 + cfg.augment)  # row -> fit; copy c of fit i is row c n + i
+    error = truth - start
+    current = np.concatenate([start] + [start + cfg.augment_scale * error[rng.permutation(n)]
+                                        for _ in range(cfg.augment)])
+    target = truth[owner]
+    groups = np.array([s.image for s in jobs])[owner]
+    rmse, alphas, model.aligned_ = [_point_rmse(current[:n], truth)], [], []
+    descriptors = np.empty((len(owner), n_lm, g.dim), np.float32)
+    for stage in range(cfg.aligned_stages):
+        for i in range(n):
+            fmap = model.aligned_map(canvases[i])
+            for row in range(i, len(owner), n):
+                descriptors[row] = point_descriptors(fmap, current[row], g)
+            report(f"aligned stage {stage + 1}", i + 1, n)
+        refiner = _new_refiner(descriptors, current, cfg, rng)
+        current, alpha = _refine_stage(model, refiner, descriptors, current, target, groups)
+        model.aligned_.append(refiner)
+        rmse.append(_point_rmse(current[:n], truth))
+        alphas.append(alpha)
+    return {"n_samples": len(owner), "rmse_px": [round(v, 3) for v in rmse], "alphas": alphas}
+
+
+def _point_rmse(points: np.ndarray, truth: np.ndarray) -> float:
+    """Root mean squared point-to-point distance."""
+    return float(np.sqrt(np.square(points - truth).sum(axis=2).mean()))
+
+
+def _new_refiner(descriptors: np.ndarray, points: np.ndarray, cfg: RefineConfig,
+                 rng: np.random.Generator) -> Refiner:
+    """A refiner without stages for training rows of descriptors ``(N, L, dim)`` at points
+    ``(N, L, 2)``: whitened per-landmark PCA (``cfg.components``, of at most 3000 rows) and
+    the shape standardisation."""
+    n, n_lm, dim = descriptors.shape
+    sub = descriptors[np.sort(rng.choice(n, min(n, 3000), replace=False))]
     mean = sub.mean(axis=0, dtype=np.float64)
-    k = min(cfg.components, g.dim, len(sub))
-    comps = np.zeros((n_lm, k, g.dim))
+    k = min(cfg.components, dim, len(sub))
+    comps = np.zeros((n_lm, k, dim))
     for lm in range(n_lm):
         _, sig, vt = np.linalg.svd(sub[:, lm].astype(np.float64) - mean[lm],
                                    full_matrices=False)
         vt = vt[:k] * np.where(vt[np.arange(k), np.abs(vt[:k]).argmax(axis=1)] < 0, -1.0,
                                1.0)[:, None]
         comps[lm, :len(vt)] = vt / np.maximum(sig[:k] / np.sqrt(len(sub)), 1e-6)[:, None]
-    flat = points.reshape(len(jobs), -1)
+    flat = points.reshape(n, -1)
     shape_sd = float((flat - flat.mean(axis=0)).std())
-    refiner = Refiner(mean=mean.astype(np.float32), components=comps.astype(np.float32),
-                      shape_mean=flat.mean(axis=0),
-                      shape_scale=shape_sd / cfg.shape_weight if cfg.shape_weight else np.inf,
-                      weights=np.zeros((0, n_lm * k + 2 * n_lm, 2 * n_lm)),
-                      bias=np.zeros((0, 2 * n_lm)))
-    ridge = dataclasses.replace(model.config.cascade, regressor="ridge", alphas=cfg.alphas)
-    groups = np.array([s.image for s in jobs])
-    rmse = [float(np.sqrt(np.square(points - truth).sum(axis=2).mean()))]
-    alphas = []
-    for stage in range(cfg.n_stages):
-        if stage:  # the points moved: descriptors from the canvas again
-            for i, s in enumerate(jobs):
-                descriptors[i] = point_descriptors(
-                    model.features(images[s.image], frames[i], s.flip_width), points[i], g)
-                report(f"refinement stage {stage + 1}", i + 1, len(jobs))
-        X = refiner.inputs(descriptors, points)
-        W, b, alpha = _fit_regressor(X, (truth - points).reshape(len(jobs), -1), ridge,
-                                     model.config.seed, groups)
-        refiner.weights = np.concatenate([refiner.weights, W[None]])
-        refiner.bias = np.concatenate([refiner.bias, b[None]])
-        points = points + (X @ W + b).reshape(points.shape)
-        rmse.append(float(np.sqrt(np.square(points - truth).sum(axis=2).mean())))
-        alphas.append(alpha)
-    model.refiner_ = refiner
-    return {"n_samples": len(jobs), "rmse_px": [round(v, 3) for v in rmse],
-            "alphas": alphas}
+    return Refiner(mean=mean.astype(np.float32), components=comps.astype(np.float32),
+                   shape_mean=flat.mean(axis=0),
+                   shape_scale=shape_sd / cfg.shape_weight if cfg.shape_weight else np.inf,
+                   weights=np.zeros((0, n_lm * k + 2 * n_lm, 2 * n_lm)),
+                   bias=np.zeros((0, 2 * n_lm)))
+
+
+def _refine_stage(model: DRMF, refiner: Refiner, descriptors: np.ndarray, points: np.ndarray,
+                  truth: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float]:
+    """Append one stage to ``refiner``: the ridge map (weight chosen on held-out images,
+    ``groups``) from its inputs at ``points`` to ``truth - points``. Returns the moved
+    points and the chosen weight."""
+    ridge = dataclasses.replace(model.config.cascade, regressor="ridge",
+                                alphas=model.config.refine.alphas)
+    X = refiner.inputs(descriptors, points)
+    W, b, alpha = _fit_regressor(X, (truth - points).reshape(len(points), -1), ridge,
+                                 model.config.seed, groups)
+    refiner.weights = np.concatenate([refiner.weights, W[None]])
+    refiner.bias = np.concatenate([refiner.bias, b[None]])
+    return points + (X @ W + b).reshape(points.shape), alpha
 
 
 def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
@@ -1269,6 +1509,40 @@ def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndar
     model.yaw_intercept_ = float(ridge.intercept_)
     error = np.degrees(np.abs(x @ model.yaw_coef_ + model.yaw_intercept_ - yaws))
     return {"train_mae_deg": round(float(error.mean()), 2), "n_samples": len(samples)}
+
+
+def _fit_roll_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
+                        report: StageCallback) -> dict[str, float]:
+    """Fit ``model.roll_coef_``: ridge from the pooled HOG of the canvas of each sample's
+    tight box, and of ``views.roll_copies`` copies of the face rotated about its centroid by
+    a uniform angle within ``views.roll_range_deg`` (each in the rotated face's tight box), to
+    the roll of its PDM fit plus that angle. The angles come from their own generator (seed
+    of the config), so the other stages' draws do not depend on this one's settings.
+    Returns its in-sample mean absolute error (degrees) and sample count."""
+    from sklearn.linear_model import Ridge
+
+    v = model.config.views
+    rng = np.random.default_rng([model.config.seed, 6])
+    rows, rolls = [], []
+    for j, s in enumerate(samples):
+        centre = s.points.mean(axis=0)
+        for copy in range(1 + v.roll_copies):
+            angle = np.radians(rng.uniform(-v.roll_range_deg, v.roll_range_deg)) if copy else 0.0
+            rotated = (s.points - centre) @ _r2(angle).T + centre
+            frame = model.init_params(landmark_box(rotated), 0.0, 0)
+            # the canvas of the rotated image's box, read from the image itself
+            frame[4:6] = _r2(-angle) @ (frame[4:6] - centre) + centre
+            frame[3] = -angle
+            rows.append(yaw_features(model.features(images[s.image], frame, s.flip_width),
+                                     v.yaw_pool_px))
+            rolls.append(s.p_full[3] + angle)
+        report("roll regressor", j + 1, len(samples))
+    x, y = np.stack(rows), np.array(rolls)
+    ridge = Ridge(alpha=v.roll_ridge).fit(x, y)
+    model.roll_coef_ = np.asarray(ridge.coef_, np.float64)
+    model.roll_intercept_ = float(ridge.intercept_)
+    error = np.degrees(np.abs(x @ model.roll_coef_ + model.roll_intercept_ - y))
+    return {"train_mae_deg": round(float(error.mean()), 2), "n_samples": len(rows)}
 
 
 def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],

@@ -212,6 +212,8 @@ def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
         fine.config.rlms, polish_sigmas_px=())))
     unpolished.pdm_, unpolished.views_, unpolished.refiner_ = fine.pdm_, fine.views_, fine.refiner_
     unpolished.aligned_ = fine.aligned_
+    for name in ("yaw_coef_", "yaw_intercept_", "roll_coef_", "roll_intercept_"):
+        setattr(unpolished, name, getattr(fine, name))  # only the polish differs
     image, pts, _ = render_face(np.random.default_rng(5), 160, max_yaw_deg=20)
     box = landmark_box(pts)
     plain, shine = unpolished.fit(image, box), fine.fit(image, box)
@@ -342,7 +344,8 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
     assert len(model.metrics_["refine"]["rmse_px"]) == 2
     plain = _as_format_4(model)  # the same model without the refinement (either kind)
-    # it helps on held-out faces (on these every one of the ten improves, 3.0 -> 2.1 %)
+    # it helps on held-out faces (both refinement kinds, the roll and the single view
+    # against a format-4 fit)
     errors = {"refined": [], "unrefined": []}
     for rec in test:
         img, rec_box = read_image(rec.image_path, gray=True), landmark_box(rec.points)

@@ -1526,8 +1526,9 @@ def _fit_roll_regressor(model: DRMF, samples: list[_Sample], images: list[np.nda
     rows, rolls = [], []
     for j, s in enumerate(samples):
         centre = s.points.mean(axis=0)
-        for copy in range(1 + v.roll_copies):
-            angle = np.radians(rng.uniform(-v.roll_range_deg, v.roll_range_deg)) if copy else 0.0
+        for rotated_copy in range(1 + v.roll_copies):  # 0: the face as annotated
+            angle = (np.radians(rng.uniform(-v.roll_range_deg, v.roll_range_deg))
+                     if rotated_copy else 0.0)
             rotated = (s.points - centre) @ _r2(angle).T + centre
             frame = model.init_params(landmark_box(rotated), 0.0, 0)
             # the canvas of the rotated image's box, read from the image itself

@@ -85,7 +85,7 @@ rlms:
   polish_sigmas_px:
   - 2.0
   polish_reg: 2.0
-# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes); then aligned_stages more stages in a finer canvas aligned to the refined points (face size and canvas side px, HOG cell px), learnt also from augment copies of each fit moved by augment_scale times another fit's error (in-sample fits err less than fits of new faces)
+# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes); every stage learns also from augment copies of each fit moved by augment_scale times another fit's error (in-sample fits err less than fits of new faces); then aligned_stages more stages in a finer canvas aligned to the refined points (face size and canvas side px, HOG cell px)
 refine:
   n_stages: 1
   components: 24

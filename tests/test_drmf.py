@@ -343,6 +343,8 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     r = model.refiner_
     assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
     assert len(model.metrics_["refine"]["rmse_px"]) == 2
+    cfg = model.config.refine
+    assert model.metrics_["refine"]["n_rows"] == (1 + cfg.augment) * cfg.n_fits * 72
     plain = _as_format_4(model)  # the same model without the refinement (either kind)
     # it helps on held-out faces (both refinement kinds, the roll and the single view
     # against a format-4 fit)

@@ -104,8 +104,8 @@ def register(app: typer.Typer) -> None:
         if "rmse_px" in refine:
             rmse = refine["rmse_px"]
             rows.append(("refinement", f"{len(rmse) - 1} stage(s) on {refine['n_samples']} "
-                         f"DRMF fits, RMSE {rmse[0]:.2f} -> {rmse[-1]:.2f} px (canvas, "
-                         "training)"))
+                         f"DRMF fits (and moved copies), RMSE {rmse[0]:.2f} -> {rmse[-1]:.2f} "
+                         "px (canvas, training fits)"))
         aligned = refine.get("aligned")
         if aligned:
             rmse = aligned["rmse_px"]

@@ -170,7 +170,7 @@ class ViewsConfig:
     softmax of score / ``temperature``). ``single_within_deg``: a face whose estimated yaw is
     this near a view's centre is fitted with that view only (about half the time of two
     views; on the validation faces 5 deg fits 73 of 191 faces with one view: 2.4 ms/face
-    less on average, for 0.03 points more inter-pupil NME, 5.57 against 5.54 %).
+    less on average, for 0.04 points more inter-pupil NME, 5.52 against 5.48 %).
 
     Roll: the box is upright, but the cascade learnt to undo only ``cascade.rotation_deg`` of
     in-plane rotation. A ridge regressor (weight ``roll_ridge``, the same pooled canvas HOG as
@@ -179,7 +179,7 @@ class ViewsConfig:
     learns from every training face's canvas and ``roll_copies`` copies of the face rotated
     by up to ``roll_range_deg`` (uniform), each in the tight box of the rotated face. On the
     validation faces it errs by 3.7 deg on average (6.0 for "always upright"), rotates 47 of
-    191 canvases, and the fits improve from 5.75 to 5.57 % inter-pupil NME (one face that
+    191 canvases, and the fits improve from 5.70 to 5.52 % inter-pupil NME (one face that
     leant 25 deg went from 41 % to 7 %)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
@@ -229,15 +229,19 @@ class RefineConfig:
     boxes, jitter 0 made the fits worse than no refinement (inter-ocular 6.32 % against
     5.90 %) and 0.03 better (5.75 %): 0.03 serves both.
 
+    Every stage (these and the aligned ones below) also learns from ``augment`` copies of
+    each fit whose points are moved by ``augment_scale`` times another fit's error: the
+    training faces' fits are in-sample and err less than fits of new faces (RMSE 4.3 against
+    5.3 px in the aligned canvas), so without the copies the stages learn too small moves and
+    a too weak regularisation. For this stage the copies took the validation fits from 5.55
+    to 5.51 % (median 4.97 to 4.87 %).
+
     Then ``aligned_stages`` stages of the same kind read a second, finer canvas: the image
     warped by the similarity that places the frontal mean on the refined points, at
     ``aligned_face_size`` px in an ``aligned_canvas`` px square, HOG cells of
     ``aligned_cell`` px (the box's canvas has the reference size and the experts' cells).
-    Each stage has its own descriptor PCA. They learn from the same fits, refined, and from
-    ``augment`` copies of each whose points are moved by ``augment_scale`` times another
-    fit's error: the training faces' fits are in-sample and err less than fits of new faces
-    (RMSE 4.3 against 5.3 px in the aligned canvas), so without the copies the stages learn
-    too small moves and a too weak regularisation.
+    Each stage has its own descriptor PCA. They learn from the same fits, refined (the
+    fits, not their copies), with copies of their own.
     """
 
     n_stages: int = 1
@@ -1361,9 +1365,9 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
     fits of the training faces from jittered tight boxes, fitted exactly as at test time
     (the views must be trained).
 
-    Returns the refinement's metrics: samples, the RMSE (canvas pixels) of the fits and
-    after each stage, the ridge weight chosen per stage, and the same for the aligned
-    stages under ``"aligned"`` ({} without stages).
+    Returns the refinement's metrics: fits, training rows (with the copies), the RMSE
+    (canvas pixels) of the fits and after each stage, the ridge weight chosen per stage, and
+    the same for the aligned stages under ``"aligned"`` ({} without stages).
     """
     cfg = model.config.refine
     if not cfg.n_stages and not cfg.aligned_stages:
@@ -1384,23 +1388,35 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
         truth[i] = model.canvas_points(s.points, frames[-1])
         descriptors[i] = point_descriptors(fmap, points[i], g)
         report("refinement fits", i + 1, len(jobs))
-    groups = np.array([s.image for s in jobs])
-    metrics: dict[str, Any] = {"n_samples": len(jobs)}
+    n = len(jobs)
+    metrics: dict[str, Any] = {"n_samples": n}
     if cfg.n_stages:
-        model.refiner_ = _new_refiner(descriptors, points, cfg, rng)
+        # each fit and refine.augment copies moved by another fit's error (as the aligned
+        # stages learn); row c n + i is copy c of fit i
+        owner = np.tile(np.arange(n), 1 + cfg.augment)
+        error = truth - points
+        current = np.concatenate([points] + [points + cfg.augment_scale * error[rng.permutation(n)]
+                                             for _ in range(cfg.augment)])
+        descriptors = np.concatenate([descriptors, np.empty((n * cfg.augment, n_lm, g.dim),
+                                                            np.float32)])
+        groups = np.array([s.image for s in jobs])[owner]
+        model.refiner_ = _new_refiner(descriptors[:n], points, cfg, rng)
         rmse = [_point_rmse(points, truth)]
         alphas = []
         for stage in range(cfg.n_stages):
-            if stage:  # the points moved: descriptors from the canvas again
+            first = n if stage == 0 else 0  # the fits' own descriptors are read already
+            if first < len(owner):
                 for i, s in enumerate(jobs):
-                    descriptors[i] = point_descriptors(
-                        model.features(images[s.image], frames[i], s.flip_width), points[i], g)
-                    report(f"refinement stage {stage + 1}", i + 1, len(jobs))
-            points, alpha = _refine_stage(model, model.refiner_, descriptors, points, truth,
-                                          groups)
-            rmse.append(_point_rmse(points, truth))
+                    fmap = model.features(images[s.image], frames[i], s.flip_width)
+                    for row in range(first + i, len(owner), n):
+                        descriptors[row] = point_descriptors(fmap, current[row], g)
+                    report(f"refinement stage {stage + 1}", i + 1, n)
+            current, alpha = _refine_stage(model, model.refiner_, descriptors, current,
+                                           truth[owner], groups)
+            rmse.append(_point_rmse(current[:n], truth))
             alphas.append(alpha)
-        metrics.update(rmse_px=[round(v, 3) for v in rmse], alphas=alphas)
+        points = current[:n]
+        metrics.update(n_rows=len(owner), rmse_px=[round(v, 3) for v in rmse], alphas=alphas)
     del descriptors
     if cfg.aligned_stages:
         image_points = [model.image_points(p, f) for p, f in zip(points, frames, strict=True)]

@@ -180,7 +180,7 @@ class ViewsConfig:
     by up to ``roll_range_deg`` (uniform), each in the tight box of the rotated face. On the
     validation faces it errs by 3.7 deg on average (6.0 for "always upright"), rotates 47 of
     191 canvases, and the fits improve from 5.70 to 5.52 % inter-pupil NME (one face that
-    leant 25 deg went from 41 % to 7 %)."""
+    leant 25 deg went from 41 % to 6 %)."""
 
     yaw_deg: tuple[float, float, float] = (-30.0, 0.0, 30.0)
     half_width_deg: float = 25.0

@@ -23,7 +23,9 @@ share the PDM) weighted by the softmax of score / ``views.temperature``. The 16-
 result can be polished by a few RLMS iterations over all modes (``rlms.polish_sigmas_px``),
 and the polished points freed from the PDM by linear refinement stages (``refine``, SDM-like:
 a ridge map from the HOG descriptors at all the points, read from the same canvas map, and
-from the current shape to every point's move; learnt from DRMF fits of the training faces).
+from the current shape to every point's move; learnt from DRMF fits of the training faces),
+then by more such stages in a finer canvas aligned to the refined points. When a ridge
+regressor reads a large roll from the upright canvas, the canvas is rotated by it first.
 
 Training follows the paper's Algorithm 1: perturbed initialisations (translation, rotation,
 scale at the reference size, applied to the canvas frame as a detector's box error would be,
@@ -1391,15 +1393,9 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
     n = len(jobs)
     metrics: dict[str, Any] = {"n_samples": n}
     if cfg.n_stages:
-        # each fit and refine.augment copies moved by another fit's error (as the aligned
-        # stages learn); row c n + i is copy c of fit i
-        owner = np.tile(np.arange(n), 1 + cfg.augment)
-        error = truth - points
-        current = np.concatenate([points] + [points + cfg.augment_scale * error[rng.permutation(n)]
-                                             for _ in range(cfg.augment)])
+        owner, current, groups = _moved_copies(points, truth, jobs, cfg, rng)
         descriptors = np.concatenate([descriptors, np.empty((n * cfg.augment, n_lm, g.dim),
                                                             np.float32)])
-        groups = np.array([s.image for s in jobs])[owner]
         model.refiner_ = _new_refiner(descriptors[:n], points, cfg, rng)
         rmse = [_point_rmse(points, truth)]
         alphas = []
@@ -1408,8 +1404,7 @@ def _train_refiner(model: DRMF, samples: list[_Sample], images: list[np.ndarray]
             if first < len(owner):
                 for i, s in enumerate(jobs):
                     fmap = model.features(images[s.image], frames[i], s.flip_width)
-                    for row in range(first + i, len(owner), n):
-                        descriptors[row] = point_descriptors(fmap, current[row], g)
+                    _read_rows(descriptors, fmap, current, range(first + i, len(owner), n), g)
                     report(f"refinement stage {stage + 1}", i + 1, n)
             current, alpha = _refine_stage(model, model.refiner_, descriptors, current,
                                            truth[owner], groups)
@@ -1441,19 +1436,14 @@ def _train_aligned(model: DRMF, jobs: list[_Sample], images: list[np.ndarray],
         start[i] = model.canvas_points(points[i], frame, size)
         truth[i] = model.canvas_points(s.points, frame, size)
         report("aligned canvases", i + 1, n)
-    owner = np.tile(np.arange(n), 1 + cfg.augment)  # row -> fit; copy c of fit i is row c n + i
-    error = truth - start
-    current = np.concatenate([start] + [start + cfg.augment_scale * error[rng.permutation(n)]
-                                        for _ in range(cfg.augment)])
+    owner, current, groups = _moved_copies(start, truth, jobs, cfg, rng)
     target = truth[owner]
-    groups = np.array([s.image for s in jobs])[owner]
     rmse, alphas, model.aligned_ = [_point_rmse(current[:n], truth)], [], []
     descriptors = np.empty((len(owner), n_lm, g.dim), np.float32)
     for stage in range(cfg.aligned_stages):
         for i in range(n):
-            fmap = model.aligned_map(canvases[i])
-            for row in range(i, len(owner), n):
-                descriptors[row] = point_descriptors(fmap, current[row], g)
+            _read_rows(descriptors, model.aligned_map(canvases[i]), current,
+                       range(i, len(owner), n), g)
             report(f"aligned stage {stage + 1}", i + 1, n)
         refiner = _new_refiner(descriptors, current, cfg, rng)
         current, alpha = _refine_stage(model, refiner, descriptors, current, target, groups)
@@ -1461,6 +1451,31 @@ def _train_aligned(model: DRMF, jobs: list[_Sample], images: list[np.ndarray],
         rmse.append(_point_rmse(current[:n], truth))
         alphas.append(alpha)
     return {"n_samples": len(owner), "rmse_px": [round(v, 3) for v in rmse], "alphas": alphas}
+
+
+def _moved_copies(start: np.ndarray, truth: np.ndarray, jobs: list[_Sample],
+                  cfg: RefineConfig, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The training rows of a refinement: each fit's points ``start`` ``(n, L, 2)`` and
+    ``cfg.augment`` copies moved by ``cfg.augment_scale`` times another fit's error
+    (``truth - start``); row ``c n + i`` is copy ``c`` of fit ``i`` (copy 0: the fit).
+
+    Returns each row's fit, the rows' points and each row's image (the groups that
+    :func:`_fit_regressor` holds out)."""
+    n = len(start)
+    owner = np.tile(np.arange(n), 1 + cfg.augment)
+    error = truth - start
+    current = np.concatenate([start] + [start + cfg.augment_scale * error[rng.permutation(n)]
+                                        for _ in range(cfg.augment)])
+    return owner, current, np.array([s.image for s in jobs])[owner]
+
+
+def _read_rows(descriptors: np.ndarray, fmap: np.ndarray, points: np.ndarray,
+               rows: range, geometry: PatchGeometry) -> None:
+    """Fill ``descriptors[row]`` with :func:`point_descriptors` of ``fmap`` at
+    ``points[row]`` for the ``rows`` (those of one fit, which share its canvas map)."""
+    for row in rows:
+        descriptors[row] = point_descriptors(fmap, points[row], geometry)
 
 
 def _point_rmse(points: np.ndarray, truth: np.ndarray) -> float:

@@ -85,7 +85,7 @@ rlms:
   polish_sigmas_px:
   - 2.0
   polish_reg: 2.0
-# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes); every stage learns also from augment copies of each fit moved by augment_scale times another fit's error (in-sample fits err less than fits of new faces); then aligned_stages more stages in a finer canvas aligned to the refined points (face size and canvas side px, HOG cell px)
+# free-landmark refinement after the polish (SDM-like, linear): stages, whitened PCA components per landmark of the HOG descriptors at the points, weight of the standardised shape inputs, ridge weights to choose from on held-out images (relative to the mean eigenvalue), DRMF fits per training face (and mirror) it learns from and the relative sd of their box jitter (their errors should be those of the fits it refines: tight and detector boxes); every stage learns also from augment copies of each fit moved by augment_scale times another fit's error (in-sample fits err less than fits of new faces); then aligned_stages more stages in a finer canvas aligned to the refined points (face size and canvas side px, HOG cell px); aligned_mirror: that canvas is placed by a mirror-symmetric template and every aligned stage moves the points by the mean of its move and the move it reads in the mirrored canvas (learnt from both)
 refine:
   n_stages: 1
   components: 24
@@ -104,6 +104,7 @@ refine:
   aligned_cell: 4
   augment: 2
   augment_scale: 0.7
+  aligned_mirror: true
 # fit and store the face detector (OpenCV Haar + learnt box map) on at most max_fit_images training images
 detector:
   enabled: true

@@ -111,7 +111,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
     np.testing.assert_allclose(a.points, b.points, atol=1e-4)
     assert a.view == b.view and a.score == pytest.approx(b.score, rel=1e-5)
     with h5py.File(path) as h5:
-        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 6
+        assert h5.attrs["frog_format"] == "drmf" and h5.attrs["frog_format_version"] == 7
         assert h5["yaw/coef"].shape == model.yaw_coef_.shape
     np.testing.assert_array_equal(back.yaw_coef_, model.yaw_coef_)
     with pytest.raises(Exception, match="exists"):
@@ -398,7 +398,8 @@ def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
         assert r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
     aligned = model.metrics_["refine"]["aligned"]
     assert len(aligned["rmse_px"]) == 3
-    assert aligned["n_samples"] == (1 + cfg.augment) * cfg.n_fits * 72  # 36 faces + mirrors
+    # 36 faces + mirrors, each row also read in the mirrored canvas
+    assert cfg.aligned_mirror and aligned["n_samples"] == 2 * (1 + cfg.augment) * cfg.n_fits * 72
     coarse = copy.copy(model)  # only the refinement in the box's canvas
     coarse.aligned_ = []
     # it helps on held-out faces
@@ -411,25 +412,45 @@ def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
     image = read_image(test[0].image_path, gray=True)
     box = landmark_box(test[0].points)
     before = coarse.fit(image, box)
-    # a stage that only moves every point 2 px right in the aligned canvas: the image moves
-    # by the canvas's scale and rotation (the similarity of the mean onto the points)
+    # a stage that only moves every point 2 px down in the aligned canvas: the image moves
+    # by the canvas's scale and rotation (the similarity of the symmetric template onto the
+    # points); its mirrored reading moves them down too, and a move to the right is undone
+    # by the mirrored one (to the left, mirrored back)
     r = model.aligned_[0]
     shifted = copy.copy(model)
-    shifted.aligned_ = [dataclasses.replace(r, weights=np.zeros_like(r.weights),
-                                            bias=np.tile([2.0, 0.0], (1, 68)))]
-    moved = shifted.fit(image, box)
-    frame = model.pdm_.similarity_init(before.points, n_modes=0)
-    step = 2.0 * frame[0] / cfg.aligned_face_size * np.array([np.cos(frame[3]),
-                                                              np.sin(frame[3])])
-    np.testing.assert_allclose(moved.points - before.points, np.tile(step, (68, 1)),
-                               atol=1e-9)
-    assert moved.score == before.score and moved.n_iter == before.n_iter + 1
-    # a mirrored training sample reads the mirror of the image
+    for bias in ([0.0, 2.0], [2.0, 2.0]):
+        shifted.aligned_ = [dataclasses.replace(r, weights=np.zeros_like(r.weights),
+                                                bias=np.tile(bias, (1, 68)))]
+        moved = shifted.fit(image, box)
+        frame = model.pdm_.similarity_init(before.points, n_modes=0, symmetric=True)
+        down = 2.0 * frame[0] / cfg.aligned_face_size * np.array([-np.sin(frame[3]),
+                                                                   np.cos(frame[3])])
+        np.testing.assert_allclose(moved.points - before.points, np.tile(down, (68, 1)),
+                                   atol=1e-9)
+        assert moved.score == before.score and moved.n_iter == before.n_iter + 1
+    # with the mirrored reading, the stages are mirror-equivariant: the mirror image's fit
+    # is the mirror of the fit
     width = image.shape[1]
     mirrored = mirror_points(before.points, width)
+    flipped = np.ascontiguousarray(image[:, ::-1])
+    np.testing.assert_allclose(
+        mirror_points(model.refine_aligned(flipped, mirrored), width),
+        model.refine_aligned(image, before.points), atol=1e-3)
+    single = copy.copy(model)  # one reading: not so
+    single.config = dataclasses.replace(model.config, refine=dataclasses.replace(
+        cfg, aligned_mirror=False))
+    assert np.abs(mirror_points(single.refine_aligned(flipped, mirrored), width)
+                  - single.refine_aligned(image, before.points)).max() > 0.01
+    # a mirrored training sample reads the mirror of the image
     np.testing.assert_allclose(model.refine_aligned(image, mirrored, flip_width=width),
-                               model.refine_aligned(np.ascontiguousarray(image[:, ::-1]),
-                                                    mirrored), atol=1e-3)
+                               model.refine_aligned(flipped, mirrored), atol=1e-3)
+    # a version-6 file reads one canvas, placed by the mean's similarity
+    v6_path = tmp_path / "v6-complete.h5"
+    _saved_as_version(model, 6, v6_path, ())
+    v6 = DRMF.load(v6_path)
+    assert v6.config.refine.aligned_mirror is False
+    np.testing.assert_allclose(v6.fit(image, box).points, single.fit(image, box).points,
+                               atol=1e-6)
     # a version-5 file has no aligned stages; a version-6 file without them is incomplete
     old = tmp_path / "v5.h5"
     art = _saved_as_version(model, 5, old, ("refine/aligned/", "roll/"))

@@ -13,6 +13,7 @@ from frogcli.models.patch_experts import (
     SampledMap,
     descriptors_at,
     gather_regions,
+    mirrored_descriptors,
     point_descriptors,
 )
 
@@ -164,6 +165,22 @@ def test_point_descriptors_are_the_centre_descriptors_the_experts_classify() -> 
     x, y = 30, 40
     cells = point_descriptors(fmap, np.array([[x + 0.3, y - 0.4]]), g).reshape(3, 3, 4)
     np.testing.assert_array_equal(cells[0, 2], fmap[y - 6, x + 6])
+
+
+@pytest.mark.parametrize("cell", [4, 5, 6])
+def test_mirrored_descriptors_are_those_of_the_mirrored_image(cell: int) -> None:
+    """Read from the image's own map, the mirrored image's descriptors equal those of the
+    mirrored image's HOG (cells of even and odd side), away from the reflected borders; the
+    plain descriptors at the same points do not."""
+    rng = np.random.default_rng(cell)
+    image = (rng.random((90, 77)) * 255).astype(np.uint8)
+    g = PatchGeometry(cell=cell, n_bins=9, patch_cells=5, window=1, step=cell)
+    flipped = hog_map(np.ascontiguousarray(image[:, ::-1]), cell=cell)
+    pts = np.c_[rng.uniform(3 * cell, 76 - 3 * cell, 40), rng.uniform(3 * cell, 89 - 3 * cell, 40)]
+    expected = point_descriptors(flipped, pts, g)
+    own = hog_map(image, cell=cell)
+    np.testing.assert_allclose(mirrored_descriptors(own, pts, g), expected, atol=1e-5)
+    assert np.abs(point_descriptors(own, pts, g) - expected).max() > 0.1
 
 
 def test_geometry_validation_and_unfitted_use() -> None:

@@ -150,6 +150,27 @@ def test_mirror_is_an_involution_and_swaps_eyes() -> None:
     np.testing.assert_allclose(flipped[36], [199 - pts[45, 0], pts[45, 1]])
 
 
+def test_symmetric_template_is_its_own_mirror_and_places_mirrors_mirrored() -> None:
+    """The symmetric frontal template equals its mirror; the similarity it fits to a face's
+    mirror is the mirror of the one it fits to the face (scale kept, roll negated,
+    translation mirrored), which the asymmetric mean's does not give."""
+    pdm = _toy_pdm()
+    pdm.mean[8, 0] += 0.05  # an asymmetric mean (a chin off the axis)
+    template = pdm.symmetric_frontal()
+    np.testing.assert_allclose(template[MIRROR_68] * [-1, 1], template, atol=1e-12)
+    rng = np.random.default_rng(1)
+    pts = pdm.project(np.r_[80.0, 0.1, 0.2, 0.15, 120.0, 90.0, rng.normal(0, 0.03, 4)])
+    flipped = mirror_points(pts, 240)
+    for symmetric, mirrored in ((True, True), (False, False)):
+        a = pdm.similarity_init(pts, n_modes=0, symmetric=symmetric)
+        b = pdm.similarity_init(flipped, n_modes=0, symmetric=symmetric)
+        expected = np.r_[a[0], 0.0, 0.0, -a[3], 239 - a[4], a[5]]
+        assert np.allclose(b, expected, atol=1e-9) == mirrored
+    with pytest.raises(DataError, match="68-point"):
+        PDM(mean=pdm.mean[:66], modes=pdm.modes[:66], eigenvalues=pdm.eigenvalues
+            ).symmetric_frontal()
+
+
 def test_arrays_round_trip_and_bad_input() -> None:
     pdm = _toy_pdm()
     back = PDM.from_arrays(pdm.to_arrays("x/"), "x/")

@@ -120,6 +120,38 @@ def point_descriptors(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeome
     return gather_regions(fmap, points, g).reshape(len(points), -1)
 
 
+def mirrored_descriptors(fmap: np.ndarray, points: np.ndarray, geometry: PatchGeometry
+                         ) -> np.ndarray:
+    """:func:`point_descriptors` of the horizontally mirrored image's dense HOG map, read
+    from the map ``fmap`` of the image itself (no second HOG pass).
+
+    A mirror takes column ``u`` to ``W - 1 - u`` and reverses the horizontal gradient, so an
+    unsigned orientation ``a`` becomes ``pi - a`` (bin ``k`` becomes bin ``-k mod n_bins``);
+    and a cell of even side is not centred on its pixel (its box sum reaches one pixel
+    further left than right), so the mirrored image's cell at ``u`` is the image's at
+    ``W - u``. Away from the borders (which the map reflects) this equals
+    ``point_descriptors(hog_map(image[:, ::-1]), points, geometry)`` to float rounding.
+
+    Parameters
+    ----------
+    fmap : (H, W, C) float32
+        Dense HOG map (:func:`frogcli.features.hog_maps.hog_map`) of the unmirrored image.
+    points : (L, 2) float
+        (x, y) pixels in the mirrored image; each is rounded to the nearest pixel.
+    geometry : PatchGeometry
+
+    Returns
+    -------
+    (L, dim) float32
+    """
+    width, n_bins = fmap.shape[1], fmap.shape[2]
+    read = np.rint(np.asarray(points, np.float64))
+    read[:, 0] = width - 1 + (1 - geometry.cell % 2) - read[:, 0]
+    cells = point_descriptors(fmap, read, geometry).reshape(
+        len(read), geometry.patch_cells, geometry.patch_cells, n_bins)
+    return cells[:, :, ::-1][..., -np.arange(n_bins) % n_bins].reshape(len(read), -1)
+
+
 class SampledMap:
     """A dense HOG map and its copies subsampled every ``step`` pixels (one per phase, built
     on first use), for the many region gathers of one face: a region then reads contiguous

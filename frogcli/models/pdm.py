@@ -245,17 +245,35 @@ class PDM:
         return J.reshape(2 * self.n_points, len(p))
 
     def similarity_init(self, points: np.ndarray, yaw: float = 0.0, pitch: float = 0.0,
-                        n_modes: int | None = None) -> np.ndarray:
+                        n_modes: int | None = None, symmetric: bool = False) -> np.ndarray:
         """Parameters placing the mean (at ``yaw``, ``pitch`` radians) onto ``points``
-        by a 2-D similarity, ``q = 0``; length ``6 + n_modes`` (default all modes)."""
+        by a 2-D similarity, ``q = 0``; length ``6 + n_modes`` (default all modes).
+        ``symmetric``: place :meth:`symmetric_frontal` instead (the parameters then give the
+        frame of that similarity, not the mean's pose)."""
         k = self.n_modes if n_modes is None else n_modes
         base = np.zeros(N_RIGID + k)
         base[[0, 1, 2]] = 1.0, pitch, yaw
-        scale, rot, t = procrustes(self.project(base), points)
+        template = self.symmetric_frontal() if symmetric else self.project(base)
+        scale, rot, t = procrustes(template, points)
         base[0] = scale
         base[3] = np.arctan2(rot[1, 0], rot[0, 0])
         base[4:6] = t
         return base
+
+    def symmetric_frontal(self) -> np.ndarray:
+        """The frontal mean's projection at unit scale averaged with its mirror image
+        (x to -x, left and right re-indexed): ``(N, 2)``, mirror-symmetric about x = 0.
+
+        The mean itself is symmetric only up to the frame the factorisation leaves it in (in
+        the shipped model its chin is 1.2 % of the face off the axis, and placing it on a
+        face and on its mirror differs by 2.6 degrees of roll). A similarity fitted from this
+        template to a face's mirror is exactly the mirror of the one fitted to the face."""
+        if self.n_points != len(MIRROR_68):
+            raise DataError(f"a symmetric template needs the 68-point markup, this PDM has "
+                            f"{self.n_points} points")
+        front = self.project(np.r_[1.0, np.zeros(N_RIGID - 1)])
+        mirrored = front[MIRROR_68] * np.array([-1.0, 1.0])
+        return 0.5 * (front + mirrored)
 
     def fit(self, points: np.ndarray, n_modes: int | None = None, reg: float = 1e-3,
             n_iter: int = 30, yaw_starts: tuple[float, ...] = (0.0,)) -> np.ndarray:

@@ -35,21 +35,22 @@ def orientation_channels(gray: np.ndarray, n_bins: int = 9) -> np.ndarray:
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=1)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=1)
     mag, ang = cv2.cartToPolar(gx, gy)  # ang in [0, 2 pi]
-    # ang mod pi by an exact subtraction (np.mod is slow); the same bins as fmod, also at
-    # ang = 2 pi, where this gives pi: bin n_bins with weight 0 beyond, wrapped to 0 below
+    # ang mod pi by an exact subtraction (np.mod is slow, and so is a masked subtract); the
+    # same bins as fmod, also at ang = 2 pi, where this gives pi: bin n_bins with weight 0
+    # beyond, wrapped to 0 below
     half_turn = np.float32(np.pi)
-    np.subtract(ang, half_turn, out=ang, where=ang >= half_turn)
+    np.subtract(ang, half_turn * (ang >= half_turn), out=ang)
     pos = ang * np.float32(n_bins / np.pi)  # in [0, n_bins]; n_bins wraps to bin 0 below
-    low = np.floor(pos).astype(np.int32)
+    low = pos.astype(np.int32)  # the floor: pos >= 0
     frac = pos - low
     low[low == n_bins] = 0  # ang == pi (integer % is slow)
     high = low + 1
     high[high == n_bins] = 0
     n_px = img.size
-    flat = np.zeros((n_px, n_bins), np.float32)
-    rows = np.arange(n_px)
-    flat[rows, low.ravel()] = (mag * (1.0 - frac)).ravel()
-    flat[rows, high.ravel()] = (mag * frac).ravel()  # high != low: no collision
+    flat = np.zeros(n_px * n_bins, np.float32)
+    first = np.arange(0, n_px * n_bins, n_bins).reshape(img.shape)  # each pixel's bin 0
+    flat[first + low] = mag * (1.0 - frac)  # flat indices: faster than (row, bin) pairs
+    flat[first + high] = mag * frac  # high != low: no collision
     return flat.reshape(*img.shape, n_bins)
 
 

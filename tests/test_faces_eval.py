@@ -292,7 +292,7 @@ def test_eval_cli_model_of_another_format(tmp_path: Path) -> None:
 @pytest.mark.shared_data
 def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
     """The issue's bar on the held-out faces (split by image, seeded): DRMF beats RLMS and
-    the mean shape, mean NME (inter-pupil) and AUC (inter-ocular) as measured when shipped."""
+    the mean shape, mean NME (inter-pupil) <= 5.5 % and AUC (outer eye corners) >= 0.50."""
     from frogcli.models.drmf import DEFAULT_MODEL, DRMF, is_validation
 
     if not DEFAULT_MODEL.is_file():
@@ -305,8 +305,8 @@ def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
                         "gt-box", "inter-pupil", 68)
     drmf, rlms, mean = (s.summary() for s in ev.scores)
     assert drmf["nme_mean"] < rlms["nme_mean"] < mean["nme_mean"]
-    assert drmf["nme_mean"] <= 0.072       # 0.0692 when shipped (b77b858)
-    assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.40  # 0.414
+    assert drmf["nme_mean"] <= 0.055       # 0.0541 when shipped (format 7)
+    assert ev.rescored("inter-ocular", 68).summary()["fitters"][0]["auc"] >= 0.50  # 0.520
 
 
 def test_mostly_missed_faces_give_valid_json(records) -> None:

@@ -109,9 +109,10 @@ def register(app: typer.Typer) -> None:
         aligned = refine.get("aligned")
         if aligned:
             rmse = aligned["rmse_px"]
+            read = ", each read mirrored too" if model.config.refine.aligned_mirror else ""
             rows.append(("aligned refinement", f"{len(rmse) - 1} stage(s) on "
-                         f"{aligned['n_samples']} fits and moved copies, RMSE {rmse[0]:.2f} "
-                         f"-> {rmse[-1]:.2f} px (aligned canvas, training fits)"))
+                         f"{aligned['n_samples']} rows (fits and moved copies{read}), RMSE "
+                         f"{rmse[0]:.2f} -> {rmse[-1]:.2f} px (aligned canvas, training fits)"))
         rows.append(("detector", "stored" if model.detector is not None else "none"))
         if val_list is not None:
             rows.append(("held out", f"{len(held)} faces listed in {val_list}"))

@@ -254,9 +254,11 @@ class RefineConfig:
     face's mirror). Each aligned stage then also reads the mirrored canvas at the mirrored
     points, from the same HOG map (:func:`mirrored_descriptors`: no second features pass),
     and moves the points by the mean of its two moves (the mirrored one mirrored back). It
-    learns from the rows of both readings. On the validation faces (a prototype retraining
-    only these stages) this took 5.49 % to 5.38 % inter-pupil, outer-corner AUC 0.513 to
-    0.523, failures 3.1 to 2.6 %; the template alone changed nothing (5.49 %).
+    learns from the rows of both readings. On the validation faces this took the shipped
+    model from 5.51 to 5.41 % inter-pupil (outer-corner AUC 0.511 to 0.520) for about
+    0.4 ms/face. In a prototype that retrained only these stages, the template alone changed
+    nothing (5.49 %), reading the mirror at test time only gave 5.41 % and learning from
+    both readings 5.38 %.
     """
 
     n_stages: int = 1

@@ -265,9 +265,10 @@ class PDM:
         (x to -x, left and right re-indexed): ``(N, 2)``, mirror-symmetric about x = 0.
 
         The mean itself is symmetric only up to the frame the factorisation leaves it in (in
-        the shipped model its chin is 1.2 % of the face off the axis, and placing it on a
-        face and on its mirror differs by 2.6 degrees of roll). A similarity fitted from this
-        template to a face's mirror is exactly the mirror of the one fitted to the face."""
+        the shipped model its chin is 1.2 % of the face off the axis, and the similarities
+        that place it on a validation face and on the face's mirror differ by 2.6 degrees of
+        roll beyond the mirror). A similarity fitted from this template to a face's mirror is
+        exactly the mirror of the one fitted to the face."""
         if self.n_points != len(MIRROR_68):
             raise DataError(f"a symmetric template needs the 68-point markup, this PDM has "
                             f"{self.n_points} points")

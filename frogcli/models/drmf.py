@@ -569,14 +569,17 @@ class Refiner:
         """The points ``(L, 2)`` moved by ``stage``, reading the canvas HOG map ``fmap``.
         ``mirror_width``: the canvas's width; the move is the mean of this one and the
         move read in the mirrored canvas at the mirrored points, mirrored back."""
-        x = self.inputs(point_descriptors(fmap, points, geometry), points)
+        descriptors = point_descriptors(fmap, points, geometry)
+        if mirror_width is not None:  # both readings in one batch
+            flipped = mirror_points(points, mirror_width)
+            descriptors = np.stack([descriptors,
+                                    mirrored_descriptors(fmap, flipped, geometry)])
+            points = np.stack([points, flipped])
+        x = self.inputs(descriptors, points)
         moved = points + (x @ self.weights[stage] + self.bias[stage]).reshape(points.shape)
         if mirror_width is None:
             return moved
-        flipped = mirror_points(points, mirror_width)
-        x = self.inputs(mirrored_descriptors(fmap, flipped, geometry), flipped)
-        back = flipped + (x @ self.weights[stage] + self.bias[stage]).reshape(points.shape)
-        return 0.5 * (moved + mirror_points(back, mirror_width))
+        return 0.5 * (moved[0] + mirror_points(moved[1], mirror_width))
 
     def to_arrays(self, prefix: str) -> tuple[dict[str, np.ndarray], dict[str, str]]:
         """The artefact arrays (keys under ``prefix``) and their units."""

@@ -166,6 +166,8 @@ def test_symmetric_template_is_its_own_mirror_and_places_mirrors_mirrored() -> N
         b = pdm.similarity_init(flipped, n_modes=0, symmetric=symmetric)
         expected = np.r_[a[0], 0.0, 0.0, -a[3], 239 - a[4], a[5]]
         assert np.allclose(b, expected, atol=1e-9) == mirrored
+    with pytest.raises(ValueError, match="frontal"):
+        pdm.similarity_init(pts, yaw=0.3, symmetric=True)
     with pytest.raises(DataError, match="68-point"):
         PDM(mean=pdm.mean[:66], modes=pdm.modes[:66], eigenvalues=pdm.eigenvalues
             ).symmetric_frontal()

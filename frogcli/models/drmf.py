@@ -256,7 +256,7 @@ class RefineConfig:
     and moves the points by the mean of its two moves (the mirrored one mirrored back). It
     learns from the rows of both readings. On the validation faces this took the shipped
     model from 5.51 to 5.41 % inter-pupil (outer-corner AUC 0.511 to 0.520) for about
-    0.4 ms/face. In a prototype that retrained only these stages, the template alone changed
+    0.5 ms/face. In a prototype that retrained only these stages, the template alone changed
     nothing (5.49 %), reading the mirror at test time only gave 5.41 % and learning from
     both readings 5.38 %.
     """

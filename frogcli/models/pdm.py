@@ -249,7 +249,10 @@ class PDM:
         """Parameters placing the mean (at ``yaw``, ``pitch`` radians) onto ``points``
         by a 2-D similarity, ``q = 0``; length ``6 + n_modes`` (default all modes).
         ``symmetric``: place :meth:`symmetric_frontal` instead (the parameters then give the
-        frame of that similarity, not the mean's pose)."""
+        frame of that similarity, not the mean's pose; ``yaw`` and ``pitch`` must be 0)."""
+        if symmetric and (yaw or pitch):
+            raise ValueError("similarity_init: the symmetric template is frontal (yaw and "
+                             "pitch 0)")
         k = self.n_modes if n_modes is None else n_modes
         base = np.zeros(N_RIGID + k)
         base[[0, 1, 2]] = 1.0, pitch, yaw

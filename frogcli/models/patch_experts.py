@@ -129,8 +129,9 @@ def mirrored_descriptors(fmap: np.ndarray, points: np.ndarray, geometry: PatchGe
     unsigned orientation ``a`` becomes ``pi - a`` (bin ``k`` becomes bin ``-k mod n_bins``);
     and a cell of even side is not centred on its pixel (its box sum reaches one pixel
     further left than right), so the mirrored image's cell at ``u`` is the image's at
-    ``W - u`` (at ``W - 1 - u`` for cells of odd side). Away from the borders (which the map reflects) this equals
-    ``point_descriptors(hog_map(image[:, ::-1]), points, geometry)`` to float rounding.
+    ``W - u`` (at ``W - 1 - u`` for cells of odd side). Away from the borders (which the
+    map reflects) this equals ``point_descriptors(hog_map(image[:, ::-1]), points,
+    geometry)`` to float rounding.
 
     Parameters
     ----------

@@ -148,6 +148,9 @@ def test_mirror_is_an_involution_and_swaps_eyes() -> None:
     assert sorted(MIRROR_68.tolist()) == list(range(68))
     assert flipped[36, 0] < flipped[45, 0]  # point 36 is still the image-left eye corner
     np.testing.assert_allclose(flipped[36], [199 - pts[45, 0], pts[45, 1]])
+    batch = np.stack([pts, pts + 3.0])  # a batch of shapes mirrors shape by shape
+    np.testing.assert_array_equal(mirror_points(batch, 200),
+                                  np.stack([mirror_points(s, 200) for s in batch]))
 
 
 def test_symmetric_template_is_its_own_mirror_and_places_mirrors_mirrored() -> None:

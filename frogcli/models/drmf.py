@@ -1474,28 +1474,27 @@ def _train_aligned(model: DRMF, jobs: list[_Sample], images: list[np.ndarray],
     owner, current, groups = _moved_copies(start, truth, jobs, cfg, rng)
     target = truth[owner]
     side = size[1]
-    mirror = (lambda pts: mirror_points(pts, side)) if cfg.aligned_mirror else None
-    if mirror is not None:  # the rows' mirrors, in the mirrored canvases
-        target = np.concatenate([target, np.stack([mirror(t) for t in target])])
+    if cfg.aligned_mirror:  # the rows' mirrors, in the mirrored canvases
+        target = np.concatenate([target, mirror_points(target, side)])
         groups = np.concatenate([groups, groups])
     rows = len(target)
     rmse, alphas, model.aligned_ = [_point_rmse(current[:n], truth)], [], []
     descriptors = np.empty((rows, n_lm, g.dim), np.float32)
     for stage in range(cfg.aligned_stages):
-        if mirror is not None:
-            current = np.concatenate([current, np.stack([mirror(c) for c in current])])
+        if cfg.aligned_mirror:
+            current = np.concatenate([current, mirror_points(current, side)])
         for i in range(n):
             fmap = model.aligned_map(canvases[i])
             _read_rows(descriptors, fmap, current, range(i, len(owner), n), g)
-            if mirror is not None:
+            if cfg.aligned_mirror:
                 for row in range(len(owner) + i, rows, n):
                     descriptors[row] = mirrored_descriptors(fmap, current[row], g)
             report(f"aligned stage {stage + 1}", i + 1, n)
         refiner = _new_refiner(descriptors, current, cfg, rng)
         current, alpha = _refine_stage(model, refiner, descriptors, current, target, groups)
-        if mirror is not None:  # the mean of each row's two moves
+        if cfg.aligned_mirror:  # the mean of each row's two moves
             current = 0.5 * (current[:len(owner)]
-                             + np.stack([mirror(c) for c in current[len(owner):]]))
+                             + mirror_points(current[len(owner):], side))
         model.aligned_.append(refiner)
         rmse.append(_point_rmse(current[:n], truth))
         alphas.append(alpha)

@@ -50,14 +50,14 @@ def mirror_points(points: np.ndarray, width: int) -> np.ndarray:
 
     Parameters
     ----------
-    points : (68, 2) float
-        (x, y) pixels, 0-based.
+    points : (..., 68, 2) float
+        (x, y) pixels, 0-based (one shape or a batch of them).
     width : int
         Image width in pixels (a pixel x maps to ``width - 1 - x``).
     """
     flipped = np.asarray(points, np.float64).copy()
-    flipped[:, 0] = width - 1 - flipped[:, 0]
-    return flipped[MIRROR_68]
+    flipped[..., 0] = width - 1 - flipped[..., 0]
+    return flipped[..., MIRROR_68, :]
 
 
 def rotation_matrix(rx: float, ry: float, rz: float) -> np.ndarray:

@@ -1575,19 +1575,14 @@ def _fit_yaw_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndar
                        yaws: np.ndarray, report: StageCallback) -> dict[str, float]:
     """Fit ``model.yaw_coef_``: ridge from the pooled canvas HOG of each sample's tight box to
     the yaw of its PDM fit. Returns its in-sample mean absolute error (degrees)."""
-    from sklearn.linear_model import Ridge
-
     pool = model.config.views.yaw_pool_px
     rows = []
     for j, s in enumerate(samples):
         rows.append(yaw_features(_box_canvas(model, s, images)[1], pool))
         report("yaw regressor", j + 1, len(samples))
-    x = np.stack(rows)
-    ridge = Ridge(alpha=model.config.views.yaw_ridge).fit(x, yaws)
-    model.yaw_coef_ = np.asarray(ridge.coef_, np.float64)
-    model.yaw_intercept_ = float(ridge.intercept_)
-    error = np.degrees(np.abs(x @ model.yaw_coef_ + model.yaw_intercept_ - yaws))
-    return {"train_mae_deg": round(float(error.mean()), 2), "n_samples": len(samples)}
+    model.yaw_coef_, model.yaw_intercept_, metrics = _fit_angle_ridge(
+        np.stack(rows), yaws, model.config.views.yaw_ridge)
+    return metrics
 
 
 def _fit_roll_regressor(model: DRMF, samples: list[_Sample], images: list[np.ndarray],
@@ -1598,8 +1593,6 @@ def _fit_roll_regressor(model: DRMF, samples: list[_Sample], images: list[np.nda
     the roll of its PDM fit plus that angle. The angles come from their own generator (seed
     of the config), so the other stages' draws do not depend on this one's settings.
     Returns its in-sample mean absolute error (degrees) and sample count."""
-    from sklearn.linear_model import Ridge
-
     v = model.config.views
     rng = np.random.default_rng([model.config.seed, 6])
     rows, rolls = [], []
@@ -1617,12 +1610,22 @@ def _fit_roll_regressor(model: DRMF, samples: list[_Sample], images: list[np.nda
                                      v.yaw_pool_px))
             rolls.append(s.p_full[3] + angle)
         report("roll regressor", j + 1, len(samples))
-    x, y = np.stack(rows), np.array(rolls)
-    ridge = Ridge(alpha=v.roll_ridge).fit(x, y)
-    model.roll_coef_ = np.asarray(ridge.coef_, np.float64)
-    model.roll_intercept_ = float(ridge.intercept_)
-    error = np.degrees(np.abs(x @ model.roll_coef_ + model.roll_intercept_ - y))
-    return {"train_mae_deg": round(float(error.mean()), 2), "n_samples": len(rows)}
+    model.roll_coef_, model.roll_intercept_, metrics = _fit_angle_ridge(
+        np.stack(rows), np.array(rolls), v.roll_ridge)
+    return metrics
+
+
+def _fit_angle_ridge(x: np.ndarray, angles: np.ndarray, alpha: float
+                     ) -> tuple[np.ndarray, float, dict[str, float]]:
+    """Ridge (weight ``alpha``) from feature rows ``x`` to ``angles`` (radians): its
+    coefficients, intercept, and in-sample mean absolute error (degrees) and row count."""
+    from sklearn.linear_model import Ridge
+
+    ridge = Ridge(alpha=alpha).fit(x, angles)
+    coef, intercept = np.asarray(ridge.coef_, np.float64), float(ridge.intercept_)
+    error = np.degrees(np.abs(x @ coef + intercept - angles))
+    return coef, intercept, {"train_mae_deg": round(float(error.mean()), 2),
+                             "n_samples": len(x)}
 
 
 def _train_view(model: DRMF, name: str, yaw: float, members: list[_Sample],

@@ -50,8 +50,10 @@ demo: install
 		--fitter drmf,rlms,mean-shape -o $(DEMO_OUT)/eval-faces --force
 	@echo "demo outputs in $(DEMO_OUT)/: rig.yaml, rectified/, disparity/, floor/, peds/, faces/, eval-faces/"
 
+# two workers on two cores, one BLAS/OpenMP thread each (more threads oversubscribe the cores:
+# the k-means and the logistic fits of the tiny trainings ran 3-5x slower)
 test: install
-	$(PY) -m pytest -q -n 2 -m "not slow"
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n 2 -m "not slow"
 
 # Benchmarks and long trainings need the shared data ($(SHARED)); each prints ratios against a
 # peer measured in the same run (OpenCV's own functions, baselines).

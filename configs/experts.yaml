@@ -44,6 +44,19 @@ train:
   orientation_C: 0.3
   orientation_temperature_folds: 3  # temperature of the term's posteriors, fitted by 3 folds (by person) for the pdf's likelihood (< 2: none)
   orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
+  orientation_objective: error # what the folds fit the temperature (and the learned weight) for: error (MAE of the ML orientation) | likelihood (of the pdf)
+  orientation_learned: true   # a 2nd term on learned features: k-means dictionary of colour patches (Coates et al. 2011)
+  orientation_learned_centroids: 256
+  orientation_learned_patch: 6        # patch side (px)
+  orientation_learned_width: 64       # each box read at this width (height 2x)
+  orientation_learned_boxes:          # parts of the detail window (x0, y0, x1, y1 fractions), a dictionary + logistic each
+  - [0.0, 0.0, 1.0, 1.0]              # the whole window
+  - [0.1667, 0.0833, 0.8333, 0.75]    # the upper body, head to hips
+  orientation_learned_grids:          # pooling grids (rows, cols) of the codes
+  - [4, 8]
+  - [8, 4]
+  orientation_learned_samples: 200000 # patches drawn to learn the dictionary
+  orientation_learned_C: 0.03
   shift_copies: 1             # shift augmentation: extra copies of every person ...
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000

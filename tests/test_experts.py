@@ -32,13 +32,16 @@ from frogcli.models.experts import (
     ExpertsModelConfig,
     OrientationExperts,
     TrainSection,
+    mixture_temperature,
     pdf_temperature,
     wrapped_gaussian_pdf,
 )
 from frogcli.pipelines.train_experts import ExpertsConfig
 from frogcli.synth.people import clutter_images, person_windows
 
-TINY = ExpertsModelConfig(train=TrainSection(C=0.1, random_negatives=600, max_rounds=1),
+TINY = ExpertsModelConfig(train=TrainSection(C=0.1, random_negatives=600, max_rounds=1,
+                                             orientation_learned_centroids=32,
+                                             orientation_learned_samples=20000),
                           calibration=CalibrationSection(random_negatives=400))
 
 
@@ -140,11 +143,63 @@ def test_pdf_temperature_undoes_under_and_overconfidence() -> None:
     assert 0.5 < t_calibrated < 2.5
 
 
+def test_error_objective_keeps_a_diagonal_on_the_diagonal() -> None:
+    """Eight-sector posteriors of diagonal people leaning to one neighbour: at t = 1 the pdf's
+    maximum slides towards that cardinal; the error objective sharpens them back."""
+    from frogcli.models.experts import _wrapped_basis, angular_difference_deg
+
+    rng = np.random.default_rng(1)
+    n = 400
+    true = 2 * rng.integers(0, 4, n) + 1  # diagonal sectors
+    p = np.full((n, 8), 0.02)
+    p[np.arange(n), true] = 0.56
+    p[np.arange(n), (true - 1) % 8] = 0.3
+    p[np.arange(n), (true + 1) % 8] = 0.02
+    logits = np.log(p / p.sum(axis=1, keepdims=True))
+    angles = 45.0 * true
+    pdfs = split_diagonals(8) @ _wrapped_basis(np.array([0.0, 90.0, 180.0, 270.0]), 45.0, 360)
+
+    def error(t: float) -> float:
+        z = np.exp(t * logits)
+        return float(angular_difference_deg(((z / z.sum(1, keepdims=True)) @ pdfs)
+                                            .argmax(axis=1).astype(float), angles).mean())
+
+    t_error = pdf_temperature(logits, pdfs, angles, objective="error")
+    assert t_error > 2.0 * pdf_temperature(logits, pdfs, angles)
+    assert error(1.0) > 10.0 and error(t_error) < 5.0
+    with pytest.raises(ValueError, match="objective"):
+        pdf_temperature(logits, pdfs, angles, objective="mse")
+
+
+def test_mixture_temperature_weighs_the_informative_term() -> None:
+    rng = np.random.default_rng(2)
+    labels = rng.integers(0, 4, 600)
+    informative = rng.normal(0, 1, (600, 4))
+    informative[np.arange(600), labels] += 3.0
+    noise = rng.normal(0, 1, (600, 4))
+    pdfs = _basis4()
+    angles = 90.0 * labels
+    for objective in ("error", "likelihood"):
+        _, a = mixture_temperature(informative, noise, pdfs, angles, objective=objective)
+        assert a <= 0.1  # noise earns (almost) no weight
+        _, a = mixture_temperature(noise, informative, pdfs, angles, objective=objective)
+        assert a == 0.5  # the grid's largest weight of the second term
+
+
+def _basis4() -> np.ndarray:
+    from frogcli.models.experts import _wrapped_basis
+
+    return _wrapped_basis(np.array([0.0, 90.0, 180.0, 270.0]), 45.0, 360)
+
+
 def test_shipped_term_weights_carry_the_fitted_temperature() -> None:
     model = OrientationExperts.load("default")
-    t = model.term_temperature_
-    assert 0.5 <= t <= 4.0 and t == model.metrics_["orientation_temperature"]
-    np.testing.assert_allclose(model.orient_coef_, t * np.eye(8))
+    t, a = model.term_temperature_, model.learned_weight_
+    assert 0.5 <= t <= 16.0 and t == model.metrics_["orientation_temperature"]
+    assert len(model.learned_) == 2 and 0.0 <= a <= 0.5
+    assert a == model.metrics_["orientation_learned_weight"]
+    np.testing.assert_allclose(model.orient_coef_, np.hstack(
+        [(1 - a) * t * np.eye(8)] + [a / 2 * t * np.eye(8)] * 2))
 
 
 def test_platt_recovers_known_sigmoid() -> None:
@@ -213,6 +268,11 @@ def test_same_seed_same_weights(tiny_model: OrientationExperts) -> None:
     np.testing.assert_array_equal(again.coef_, tiny_model.coef_)
     np.testing.assert_array_equal(again.orient_coef_, tiny_model.orient_coef_)
     np.testing.assert_array_equal(again.term_coef_, tiny_model.term_coef_)
+    assert len(again.learned_) == len(tiny_model.learned_) == 2
+    for a, b, ca, cb in zip(again.learned_, tiny_model.learned_, again.learned_coef_,
+                            tiny_model.learned_coef_, strict=True):
+        np.testing.assert_array_equal(a.centroids, b.centroids)
+        np.testing.assert_array_equal(ca, cb)
 
 
 def test_experts_calibrated_weights_without_term() -> None:
@@ -234,6 +294,19 @@ def test_term_weights_need_the_term() -> None:
     with pytest.raises(ConfigError, match="orientation_term"):
         OrientationExperts(config).fit(person_windows(12, 0), clutter_images(2, 1),
                                        person_windows(8, 2), clutter_images(2, 3))
+
+
+def test_learned_term_needs_term_weights() -> None:
+    config = ExpertsModelConfig(
+        train=TrainSection(random_negatives=300, max_rounds=0),
+        calibration=CalibrationSection(random_negatives=200, weights="experts"))
+    with pytest.raises(ConfigError, match="orientation_learned"):
+        OrientationExperts(config).fit(person_windows(12, 0), clutter_images(2, 1),
+                                       person_windows(8, 2), clutter_images(2, 3))
+    with pytest.raises(ConfigError, match=r"orientation_learned_\*: box \(0.5"):
+        TrainSection(orientation_learned_boxes=((0.5, 0.0, 0.2, 1.0),))
+    with pytest.raises(ConfigError, match="orientation_objective"):
+        TrainSection(orientation_objective="mse")
 
 
 def test_unfitted_model_says_so() -> None:
@@ -260,9 +333,24 @@ def test_artefact_round_trip(tiny_model: OrientationExperts, tmp_path: Path) -> 
     assert loaded.term_map_steps_ == tiny_model.term_map_steps_ == 3
     assert loaded.term_coef_.shape == (8, 5 * raw) and loaded.term_dims_ == raw
     np.testing.assert_array_equal(loaded.orient_split_, split_diagonals(8))
+    assert [d.params for d in loaded.learned_] == [d.params for d in tiny_model.learned_]
+    assert loaded.learned_weight_ == tiny_model.learned_weight_
+    assert loaded.learned_dims_ == 2 * (4 * 8 + 8 * 4) * 32
     with h5py.File(path) as h5:
         assert h5.attrs["frog_format"] == "orientation-experts"
         assert h5.attrs["window_person_fraction"] == 0.75
+
+
+def test_learned_term_of_the_wrong_size_is_refused(tiny_model: OrientationExperts,
+                                                   tmp_path: Path) -> None:
+    path = tmp_path / "experts.h5"
+    tiny_model.save(path)
+    with h5py.File(path, "r+") as h5:
+        coef = h5["learned/1/coef"][:, :-5]
+        del h5["learned/1/coef"]
+        h5["learned/1/coef"] = coef
+    with pytest.raises(ArtefactError, match="learned term has 2043 weights per class"):
+        OrientationExperts.load(path)
 
 
 def _saved_as_version(model: OrientationExperts, path: Path, version: int,
@@ -283,7 +371,8 @@ def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
     """Format 1 (four-class linear term on HOG + signed HOG) files load and predict as before."""
     config = ExpertsModelConfig(
         train=TrainSection(C=0.1, random_negatives=600, max_rounds=1, orientation_head=False,
-                           orientation_classes=4, orientation_map="linear"),
+                           orientation_classes=4, orientation_map="linear",
+                           orientation_learned=False),
         calibration=CalibrationSection(random_negatives=400))
     model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
                                            person_windows(12, 2), clutter_images(3, 3))
@@ -305,14 +394,14 @@ def test_format_2_artefact_reads_the_head_from_the_model_window(
     windows = person_windows(3, 9).windows
     assert loaded.detail_windows(windows) is None
     raw = loaded.features(windows)
-    assert raw.shape[1] == loaded.term_dims_
+    assert raw.shape[1] == loaded.term_dims_ + loaded.learned_dims_
     assert np.all(np.isclose(loaded.orientation_pdf(windows).sum(axis=1), 1.0))
 
 
 def test_format_3_artefact_maps_with_two_steps(tmp_path: Path) -> None:
     """A v3 file (no orientation_map_steps) maps the term's features with two frequencies."""
     config = dataclasses.replace(TINY, train=dataclasses.replace(
-        TINY.train, orientation_map_steps=2, orientation_head=False))
+        TINY.train, orientation_map_steps=2, orientation_head=False, orientation_learned=False))
     model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
                                            person_windows(12, 2), clutter_images(3, 3))
     assert model.term_coef_.shape[1] == 3 * model.term_dims_

@@ -18,7 +18,9 @@ from frogcli.synth.people import clutter_images, person_windows, write_peds_fold
 runner = CliRunner()
 TINY_SET = ["--set", "train.random_negatives=600", "--set", "train.max_rounds=1",
             "--set", "calibration.random_negatives=400", "--set", "split.val_negatives=2000",
-            "--set", "split.calib_fraction=0.3"]
+            "--set", "split.calib_fraction=0.3",
+            "--set", "train.orientation_learned_samples=20000",
+            "--set", "train.orientation_learned_centroids=32"]
 
 
 def _one_line_error(result, *needles: str) -> None:

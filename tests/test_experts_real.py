@@ -30,7 +30,9 @@ def test_default_model_on_validation_split(shared_data: Path) -> None:
     assert val["miss_rate_fppw_1e-2"] <= 0.02
     assert val["miss_rate_fppw_1e-3"] <= 0.08
     assert val["miss_rate_fppw_1e-3"] < 0.75 * val["daimler_miss_rate_fppw_1e-3"]
-    # mixture weights from the 8-sector χ² orientation term on HOG, signed HOG and the head
-    # (93.5 %, 18.3°; SVM-score weights: 84 %, 35.5°; linear 4-class term, no head: 89.6 %, 27.4°)
+    # mixture weights from the 8-sector χ² orientation term on HOG, signed HOG and the head,
+    # with the learned term, t and a fitted for the error (92.8 %, 16.5°; without the learned
+    # term, t for the likelihood: 93.5 %, 18.3°; SVM-score weights: 84 %, 35.5°; linear
+    # 4-class term, no head: 89.6 %, 27.4°)
     assert val["orientation_accuracy4"] >= 0.92
-    assert val["orientation_mae_deg"] <= 20.0
+    assert val["orientation_mae_deg"] <= 17.0

@@ -35,6 +35,7 @@ from sklearn.svm import LinearSVC
 
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.hog import HogFeatures, HogParams, WindowConvention, to_model_windows
+from frogcli.features.learned import PatchDictionary, PatchDictionaryParams
 from frogcli.features.orientation import (
     OrientationFeatures,
     additive_chi2_map,
@@ -51,7 +52,7 @@ from frogcli.io.artefacts import (
 from frogcli.io.peds import PersonWindows
 
 EXPERTS_FORMAT = "orientation-experts"
-EXPERTS_FORMAT_VERSION = 4  # 4: orientation_map_steps (older files: 2)
+EXPERTS_FORMAT_VERSION = 5  # 5: the learned term; 4: orientation_map_steps (older files: 2)
 #: File name of the shipped default model in the package's resources/models/.
 DEFAULT_FILE = "experts-default.h5"
 EXPERT_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
@@ -63,8 +64,12 @@ CHUNK = 2048
 _MAP_CHUNK = 64
 #: Logit of an orientation class the term never saw in training (probability ~1e-22).
 _ABSENT_LOGIT = -50.0
-#: Temperatures the term's posteriors are tried at (``_fit_temperature``).
+#: Temperatures the term's posteriors are tried at (``_fit_temperature``): for the pdf's
+#: likelihood, and (a wider grid: the error keeps falling past 4) for the ML orientation's error.
 _TEMPERATURES = np.round(np.geomspace(0.5, 4.0, 31), 4)
+_TEMPERATURES_ERROR = np.round(np.geomspace(0.5, 16.0, 41), 4)
+#: Weights of the learned term's logits against the HOG term's tried by ``_fit_temperature``.
+_LEARNED_WEIGHTS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 _FIX = "train one with frog train-experts -o experts.h5, or pass --experts default"
 
 StageProgress = Callable[[str, int, int], None]
@@ -135,8 +140,38 @@ class TrainSection:
     orientation_C : float
         Its inverse regularisation.
     orientation_temperature_folds : int
-        Fit a temperature of the term's posteriors by this many folds over its people
-        (grouped by person), for the pdf's likelihood at their orientations (< 2: none).
+        Fit a temperature of the term's posteriors (and the learned term's weight) by this
+        many folds over its people, grouped by person, for ``orientation_objective`` (< 2:
+        none, and the learned term's weight is 1/2).
+    orientation_objective : {"error", "likelihood"}
+        What the folds fit the temperature (and the learned term's weight) for: the mean
+        angular error of the ML orientation (the pdf's argmax), or the pdf's likelihood at
+        the labelled orientations. The likelihood leaves the pdf flat between two experts,
+        so a diagonal person's maximum slides to a cardinal (5-fold CV by person on VIPeR,
+        with the learned term: MAE 15.3° at the likelihood's temperature, 14.3° at the
+        error's, which sharpens the weights: the pdf then says less about its own spread).
+    orientation_learned : bool
+        A second orientation term on learned features (:mod:`frogcli.features.learned`: a
+        k-means dictionary of colour patches, Coates et al. 2011) read from the term's detail
+        window: per box of ``orientation_learned_boxes`` a dictionary and a multinomial
+        logistic on its codes. The boxes' logits are averaged and added to the HOG term's
+        with a weight fitted by the folds (the posteriors' weighted geometric mean). 5-fold
+        CV by person on VIPeR, at the error's temperature: MAE 16.5° -> 14.3°, 8-class
+        77.3 % -> 79.2 %; the validation split: 16.9° -> 16.5°. Needs
+        ``calibration.weights = term``.
+    orientation_learned_centroids, orientation_learned_patch : int
+        Dictionary size and patch side (px).
+    orientation_learned_width : int
+        Each box is read at this width (height twice it).
+    orientation_learned_boxes : list of (x0, y0, x1, y1)
+        The parts of the window read, as fractions of its width and height: the whole
+        window, and the upper body (head to hips) at the detail window's resolution.
+    orientation_learned_grids : list of (rows, cols)
+        Pooling grids of the codes (4×8: coarse rows of narrow columns; 8×4).
+    orientation_learned_samples : int
+        Patches drawn to learn the dictionary.
+    orientation_learned_C : float
+        Inverse regularisation of its logistic (on standardised codes).
     orientation_with_calib : bool
         The term also learns from the labelled calibration people. Nothing of the
         orientation is calibrated on them (the term's posteriors are the weights), so they
@@ -170,6 +205,16 @@ class TrainSection:
     orientation_C: float = 0.3
     orientation_with_calib: bool = True
     orientation_temperature_folds: int = 3
+    orientation_objective: Literal["error", "likelihood"] = "error"
+    orientation_learned: bool = True
+    orientation_learned_centroids: int = 256
+    orientation_learned_patch: int = 6
+    orientation_learned_width: int = 64
+    orientation_learned_boxes: tuple[tuple[float, float, float, float], ...] = (
+        (0.0, 0.0, 1.0, 1.0), (0.1667, 0.0833, 0.8333, 0.75))
+    orientation_learned_grids: tuple[tuple[int, int], ...] = ((4, 8), (8, 4))
+    orientation_learned_samples: int = 200_000
+    orientation_learned_C: float = 0.03
     shift_copies: int = 1
     shift_px: int = 2
     max_iter: int = 3000
@@ -190,6 +235,26 @@ class TrainSection:
         if not 1 <= self.orientation_map_steps <= 5:
             raise ConfigError(f"train.orientation_map_steps {self.orientation_map_steps}: "
                               "expected 1..5")
+        if self.orientation_objective not in ("error", "likelihood"):
+            raise ConfigError(f"train.orientation_objective {self.orientation_objective!r}: "
+                              "expected error or likelihood")
+        if self.orientation_learned_C <= 0:
+            raise ConfigError("train.orientation_learned_C must be > 0")
+        if not self.orientation_learned_boxes:
+            raise ConfigError("train.orientation_learned_boxes: expected at least one box")
+        try:
+            self.learned_params  # noqa: B018 (validates the layouts)
+        except ValueError as exc:
+            raise ConfigError(f"train.orientation_learned_*: {exc}") from None
+
+    @property
+    def learned_params(self) -> list[PatchDictionaryParams]:
+        """The layouts of the learned term's features, one per box."""
+        return [PatchDictionaryParams(
+            centroids=self.orientation_learned_centroids, patch=self.orientation_learned_patch,
+            width=self.orientation_learned_width, box=tuple(box),
+            grids=tuple(tuple(g) for g in self.orientation_learned_grids),
+            samples=self.orientation_learned_samples) for box in self.orientation_learned_boxes]
 
     @property
     def term_reads_head(self) -> bool:
@@ -356,6 +421,15 @@ class OrientationExperts:
     term_temperature_ : float
         Temperature of the term's posteriors (fitted by ``_fit_temperature``; with
         ``calibration.weights = term`` it is ``orient_coef_``'s diagonal).
+    learned_ : list of PatchDictionary
+        The learned term's features, one dictionary per box (read from the detail window,
+        see ``detail_windows``); empty without the term.
+    learned_coef_, learned_intercept_ : lists of (K, F) float32, (K,) float32
+        Per box, a multinomial logistic on its codes (their standardisation folded in); the
+        boxes' K scores follow the HOG term's.
+    learned_weight_ : float
+        The weight ``a`` of the boxes' mean logits in the mixture weights ``softmax(t ((1 -
+        a) term + a mean(learned)))`` (``orient_coef_`` holds it all, times t).
     term_map_ : {"linear", "chi2"}
     term_map_steps_ : int
         Frequencies of the χ² map (``2 * steps - 1`` output blocks per feature).
@@ -387,6 +461,10 @@ class OrientationExperts:
         self.term_map_ = "linear"
         self.term_map_steps_ = 2
         self.orient_split_ = np.eye(4)
+        self.learned_: list[PatchDictionary] = []
+        self.learned_coef_: list[np.ndarray] = []
+        self.learned_intercept_: list[np.ndarray] = []
+        self.learned_weight_ = 0.0
 
     # ----------------------------------------------------------------- features and scores
     @property
@@ -438,10 +516,13 @@ class OrientationExperts:
         ``detail`` (any size, see ``detail_windows``; default: made from ``windows``)."""
         model_windows = self.prepare(windows)
         hog = self._features().compute(model_windows)
-        if not (orientation and self.orientation_signed_):
+        if not orientation or not (self.orientation_signed_ or self.learned_):
             return hog
         detail = self.detail_windows(windows if detail is None else detail)
-        return self._orientation_features().compute(model_windows, hog, detail)
+        blocks = [self._orientation_features().compute(model_windows, hog, detail)
+                  if self.orientation_signed_ else hog]
+        blocks += [d.encode(model_windows if detail is None else detail) for d in self.learned_]
+        return np.hstack(blocks) if len(blocks) > 1 else blocks[0]
 
     def _term_input(self, features: np.ndarray) -> np.ndarray:
         if self.term_map_ != "chi2":
@@ -453,13 +534,24 @@ class OrientationExperts:
         the HOG part, then the orientation term's K rows when the features hold all the
         term needs (HOG alone suffices for P(person) and for mining)."""
         self._check_fitted()
-        d = self.coef_.shape[1]
+        d, t = self.coef_.shape[1], self.term_dims_
         scores = features[:, :d] @ self.coef_.T + self.intercept_
-        if self.term_coef_ is not None and features.shape[1] == self.term_dims_:
-            term = np.vstack([self._term_input(features[i:i + _MAP_CHUNK]) @ self.term_coef_.T
+        if self.term_coef_ is not None and features.shape[1] == t + self.learned_dims_:
+            term = np.vstack([self._term_input(features[i:i + _MAP_CHUNK, :t])
+                              @ self.term_coef_.T
                               for i in _chunk_starts(len(features), _MAP_CHUNK)])
-            scores = np.hstack([scores, term + self.term_intercept_])
+            parts = [scores, term + self.term_intercept_]
+            for dictionary, coef, intercept in zip(self.learned_, self.learned_coef_,
+                                                   self.learned_intercept_, strict=True):
+                parts.append(features[:, t:t + dictionary.n_features] @ coef.T + intercept)
+                t += dictionary.n_features
+            scores = np.hstack(parts)
         return scores
+
+    @property
+    def learned_dims_(self) -> int:
+        """Length of the learned term's codes at the end of the features (0: none)."""
+        return sum(d.n_features for d in self.learned_)
 
     @property
     def term_dims_(self) -> int:
@@ -563,6 +655,9 @@ class OrientationExperts:
         if cfg.calibration.weights == "term" and not tr.orientation_term:
             raise ConfigError("calibration.weights = term needs train.orientation_term = true "
                               "(or set calibration.weights = experts)")
+        if tr.orientation_term and tr.orientation_learned and cfg.calibration.weights != "term":
+            raise ConfigError("train.orientation_learned needs calibration.weights = term "
+                              "(or set train.orientation_learned = false)")
         labelled = ~np.isnan(people.angles_deg)
         if labelled.sum() < 8 or len(people) < 8:
             raise DataError(f"training needs orientation-labelled people: got {len(people)} "
@@ -613,7 +708,8 @@ class OrientationExperts:
             "negatives": len(x_neg), "random_negatives": tr.random_negatives,
             "bootstrap_rounds": rounds, "hard_negatives_per_round": history,
             "orientation_classes_seen": getattr(self, "term_classes_seen_", []),
-            "orientation_temperature": self.term_temperature_, **calib,
+            "orientation_temperature": self.term_temperature_,
+            "orientation_learned_weight": self.learned_weight_, **calib,
         }
         return self
 
@@ -681,6 +777,8 @@ class OrientationExperts:
         self.term_map_ = tr.orientation_map
         self.term_map_steps_ = int(tr.orientation_map_steps)
         self._term_features = None
+        self.learned_, self.learned_coef_, self.learned_intercept_ = [], [], []
+        self.learned_weight_ = 0.0
         kept = np.unique(rows)
         labelled = people.subset(kept)
         rows = np.searchsorted(kept, rows)
@@ -689,36 +787,66 @@ class OrientationExperts:
         self.term_coef_, self.term_intercept_ = _multinomial_term(
             x, labels, weights * balance, n_classes, tr.orientation_C)
         self.term_classes_seen_ = [int(k) for k in seen]
-        self.term_temperature_ = self._fit_temperature(
-            x, labels, weights, balance, labelled.groups[rows], labelled.angles_deg[rows])
+        codes = []
+        if tr.orientation_learned:
+            model_windows = self.prepare(labelled.windows)
+            detail = self.detail_windows(labelled.windows if labelled.detail is None
+                                         else labelled.detail)
+            source = model_windows if detail is None else detail
+            for params in tr.learned_params:
+                dictionary = PatchDictionary.fit(source, params, self.config.seed)
+                codes.append(dictionary.encode(source)[rows])
+                coef, intercept = _standardised_term(codes[-1], labels, weights * balance,
+                                                     n_classes, tr.orientation_learned_C)
+                self.learned_.append(dictionary)
+                self.learned_coef_.append(coef)
+                self.learned_intercept_.append(intercept)
+        self.term_temperature_, self.learned_weight_ = self._fit_temperature(
+            x, codes, labels, weights, balance, labelled.groups[rows],
+            labelled.angles_deg[rows])
         self.orient_rows_ = np.r_[np.arange(4), self.coef_.shape[0] + np.arange(n_classes)]
 
-    def _fit_temperature(self, x: np.ndarray, labels: np.ndarray, weights: np.ndarray,
-                         balance: np.ndarray, groups: np.ndarray, angles: np.ndarray) -> float:
-        """The temperature of the term's posteriors: the pdf's likelihood at the labelled
-        orientations of people the term did not learn from (grouped K-fold), maximised over
-        a grid. 1 without ``train.orientation_temperature_folds`` or enough people.
+    def _fit_temperature(self, x: np.ndarray, codes: list[np.ndarray], labels: np.ndarray,
+                         weights: np.ndarray, balance: np.ndarray, groups: np.ndarray,
+                         angles: np.ndarray) -> tuple[float, float]:
+        """The temperature t of the term's posteriors and the learned term's weight a (0
+        without ``codes``, the learned term's codes per box): fitted on the labelled people
+        the terms did not learn from (grouped K-fold) for ``train.orientation_objective``,
+        over a grid. (1, 1/2) without ``train.orientation_temperature_folds`` or enough
+        people (1, 0 without codes).
 
         The eight-sector posteriors are calibrated for the sectors; split onto four experts
         45° apart their pdf is flatter than the data say, so its maximum drifts from a
-        diagonal towards a cardinal (5-fold CV on VIPeR: the fitted temperature ~1.5 takes
-        the MAE from 18.1° to 17.6° at the same 4-class accuracy).
+        diagonal towards a cardinal. Sharper posteriors keep it on the diagonal (5-fold CV
+        on VIPeR, HOG term alone: MAE 18.1° at t = 1, 17.6° at the likelihood's t ~1.5,
+        16.5° at the error's).
         """
         tr = self.config.train
         folds, n_classes = tr.orientation_temperature_folds, self.term_coef_.shape[0]
+        fallback = (1.0, 0.5 if codes else 0.0)
         if folds < 2 or len(np.unique(groups)) < folds:
-            return 1.0
+            return fallback
         splits = list(GroupKFold(folds).split(x, groups=groups))
         if any(len(np.unique(labels[fit_rows])) < 2 for fit_rows, _ in splits):
-            return 1.0  # too few people: a fold would learn one orientation
+            return fallback  # too few people: a fold would learn one orientation
         logits = np.zeros((len(x), n_classes))
+        learned = np.zeros((len(x), n_classes))
         for fit_rows, held_rows in splits:
-            coef, intercept = _multinomial_term(x[fit_rows], labels[fit_rows],
-                                                (weights * balance)[fit_rows], n_classes,
-                                                tr.orientation_C)
+            sample_weight = (weights * balance)[fit_rows]
+            coef, intercept = _multinomial_term(x[fit_rows], labels[fit_rows], sample_weight,
+                                                n_classes, tr.orientation_C)
             logits[held_rows] = x[held_rows] @ coef.T + intercept
-        return pdf_temperature(logits, split_diagonals(n_classes) @ self._basis(), angles,
-                               weights)
+            for box_codes in codes:  # the mean of the boxes' logits
+                coef, intercept = _standardised_term(box_codes[fit_rows], labels[fit_rows],
+                                                     sample_weight, n_classes,
+                                                     tr.orientation_learned_C)
+                learned[held_rows] += (box_codes[held_rows] @ coef.T + intercept) / len(codes)
+        class_pdfs = split_diagonals(n_classes) @ self._basis()
+        if not codes:
+            return pdf_temperature(logits, class_pdfs, angles, weights,
+                                   tr.orientation_objective), 0.0
+        return mixture_temperature(logits, learned, class_pdfs, angles, weights,
+                                   tr.orientation_objective)
 
     def _calibrate(self, people: PersonWindows, negative_images: list[np.ndarray],
                    rng: np.random.Generator) -> dict[str, float | int]:
@@ -739,10 +867,17 @@ class OrientationExperts:
         rows, labels, weights = _orientation_targets(people.angles_deg,
                                                      cfg.calibration.diagonals == "soft")
         if cfg.calibration.weights == "term":
-            # the term's multinomial posteriors are the weights, at its fitted temperature
-            n_classes = self.term_coef_.shape[0]
+            # the term's multinomial posteriors are the weights, at its fitted temperature;
+            # with the learned term, the posterior of both logits' weighted sum
+            n_classes, t = self.term_coef_.shape[0], self.term_temperature_
             self.orient_rows_ = self.coef_.shape[0] + np.arange(n_classes)
-            self.orient_coef_ = self.term_temperature_ * np.eye(n_classes)
+            self.orient_coef_ = t * np.eye(n_classes)
+            if self.learned_:
+                a, boxes = self.learned_weight_, len(self.learned_)
+                self.orient_rows_ = np.concatenate([self.orient_rows_ + k * n_classes
+                                                    for k in range(1 + boxes)])
+                self.orient_coef_ = np.hstack([(1.0 - a) * self.orient_coef_]
+                                              + [a / boxes * t * np.eye(n_classes)] * boxes)
             self.orient_intercept_ = np.zeros(n_classes)
             self.orient_split_ = split_diagonals(n_classes)
         else:
@@ -784,6 +919,22 @@ class OrientationExperts:
         if self.term_coef_ is not None:
             arrays["orientation/coef"] = self.term_coef_
             arrays["orientation/intercept"] = self.term_intercept_
+        learned_attrs = {}
+        for k, (d, coef, intercept) in enumerate(zip(self.learned_, self.learned_coef_,
+                                                     self.learned_intercept_, strict=True)):
+            arrays.update({f"learned/{k}/mean": d.mean, f"learned/{k}/whiten": d.whiten,
+                           f"learned/{k}/centroids": d.centroids, f"learned/{k}/coef": coef,
+                           f"learned/{k}/intercept": intercept,
+                           f"learned/{k}/box": np.asarray(d.params.box, float),
+                           f"learned/{k}/grids": np.asarray(d.params.grids, np.int64)})
+        if self.learned_:  # the boxes share the rest of their layout (one config)
+            lp = self.learned_[0].params
+            learned_attrs = {"learned_boxes": len(self.learned_),
+                             "learned_centroids": lp.centroids, "learned_patch": lp.patch,
+                             "learned_width": lp.width, "learned_contrast_eps": lp.contrast_eps,
+                             "learned_whiten_eps": lp.whiten_eps,
+                             "learned_samples": lp.samples,
+                             "learned_weight": float(self.learned_weight_)}
         units = {"svm/coef": "1/HOG unit", "experts/angles_deg": "deg"}
         attrs = {"window_width": cfg.window.width, "window_height": cfg.window.height,
                  "window_person_fraction": cfg.window.person_fraction,
@@ -798,7 +949,7 @@ class OrientationExperts:
                  "orientation_colour_weight": float(self.term_colour_weight_),
                  "orientation_detail": int(self.term_detail_),
                  "orientation_map": self.term_map_,
-                 "orientation_map_steps": int(self.term_map_steps_)}
+                 "orientation_map_steps": int(self.term_map_steps_), **learned_attrs}
         return Artefact(format=EXPERTS_FORMAT, format_version=EXPERTS_FORMAT_VERSION,
                         arrays=arrays, units=units, attrs=attrs, config=config or {},
                         provenance=provenance or {},
@@ -849,12 +1000,33 @@ class OrientationExperts:
                 model.term_map_ = str(a.get("orientation_map", "linear"))
                 model.term_detail_ = int(a.get("orientation_detail", 1))
                 model.term_map_steps_ = int(a.get("orientation_map_steps", 2))
-        except (KeyError, ConfigError) as exc:
+            for k in range(int(a.get("learned_boxes", 0))):  # format 5
+                params = PatchDictionaryParams(
+                    centroids=int(a["learned_centroids"]), patch=int(a["learned_patch"]),
+                    width=int(a["learned_width"]),
+                    box=tuple(float(v) for v in arr[f"learned/{k}/box"]),
+                    grids=tuple((int(r), int(c)) for r, c in arr[f"learned/{k}/grids"]),
+                    contrast_eps=float(a["learned_contrast_eps"]),
+                    whiten_eps=float(a["learned_whiten_eps"]),
+                    samples=int(a["learned_samples"]))
+                model.learned_.append(PatchDictionary(
+                    params, np.asarray(arr[f"learned/{k}/mean"], np.float32),
+                    np.asarray(arr[f"learned/{k}/whiten"], np.float32),
+                    np.asarray(arr[f"learned/{k}/centroids"], np.float32)))
+                model.learned_coef_.append(np.asarray(arr[f"learned/{k}/coef"], np.float32))
+                model.learned_intercept_.append(
+                    np.asarray(arr[f"learned/{k}/intercept"], np.float32))
+                model.learned_weight_ = float(a["learned_weight"])
+        except (KeyError, ConfigError, ValueError) as exc:
             raise ArtefactError(f"{path} is an incomplete orientation-experts artefact "
                                 f"({exc}): {_FIX}") from None
         if model.coef_.shape[1] != model._features().n_features:
             raise ArtefactError(f"{path}: SVM weights have {model.coef_.shape[1]} dims, the HOG "
                                 f"layout gives {model._features().n_features}: {_FIX}")
+        for d, coef in zip(model.learned_, model.learned_coef_, strict=True):
+            if coef.shape[1] != d.n_features:
+                raise ArtefactError(f"{path}: a box of the learned term has {coef.shape[1]} "
+                                    f"weights per class, its codes {d.n_features} dims: {_FIX}")
         model.metrics_ = dict(art.metrics)
         model.term_temperature_ = float(model.metrics_.get("orientation_temperature", 1.0))
         model.provenance_ = dict(art.provenance)
@@ -868,9 +1040,12 @@ def _chunk_starts(n: int, size: int) -> range:
 
 
 def pdf_temperature(logits: np.ndarray, class_pdfs: np.ndarray, angles_deg: np.ndarray,
-                    weights: np.ndarray | None = None) -> float:
-    """The temperature t (on a grid over 0.5..4) at which the pdfs ``softmax(t * logits) @
-    class_pdfs`` are most likely at the labelled angles (weighted mean log density).
+                    weights: np.ndarray | None = None,
+                    objective: Literal["likelihood", "error"] = "likelihood") -> float:
+    """The temperature t at which the pdfs ``softmax(t * logits) @ class_pdfs`` are most
+    likely at the labelled angles (weighted mean log density; t on a grid over 0.5..4), or
+    (``objective="error"``) at which their maxima are nearest to them (weighted mean
+    angular error; t over 0.5..16, the smallest of equal errors).
 
     Parameters
     ----------
@@ -881,17 +1056,60 @@ def pdf_temperature(logits: np.ndarray, class_pdfs: np.ndarray, angles_deg: np.n
         wrapped Gaussians).
     angles_deg : (N,) float
     weights : (N,) float, optional
+    objective : {"likelihood", "error"}
     """
+    return _best_temperature(logits, class_pdfs, angles_deg, weights, objective)[0]
+
+
+def mixture_temperature(logits: np.ndarray, learned: np.ndarray, class_pdfs: np.ndarray,
+                        angles_deg: np.ndarray, weights: np.ndarray | None = None,
+                        objective: Literal["likelihood", "error"] = "error"
+                        ) -> tuple[float, float]:
+    """The temperature t and weight a (on ``_LEARNED_WEIGHTS``) of two terms' logits whose
+    pdfs ``softmax(t ((1 - a) logits + a learned)) @ class_pdfs`` best meet ``objective``
+    (see ``pdf_temperature``) at the labelled angles. Ties keep the smaller a, then t."""
+    best = (1.0, 0.0, -np.inf)
+    for a in _LEARNED_WEIGHTS:
+        t, score = _best_temperature((1.0 - a) * logits + a * learned, class_pdfs, angles_deg,
+                                     weights, objective)
+        if score > best[2]:
+            best = (t, float(a), score)
+    return best[0], best[1]
+
+
+def _best_temperature(logits: np.ndarray, class_pdfs: np.ndarray, angles_deg: np.ndarray,
+                      weights: np.ndarray | None, objective: str) -> tuple[float, float]:
+    """(t, score) of ``pdf_temperature``: the score is the mean log density or minus the
+    mean angular error (higher is better)."""
+    if objective not in ("likelihood", "error"):
+        raise ValueError(f"objective {objective!r}: expected likelihood or error")
     bins = np.round(np.mod(angles_deg, 360.0)).astype(int) % class_pdfs.shape[1]
     rows = np.arange(len(logits))
-    best, best_ll = 1.0, -np.inf
-    for t in _TEMPERATURES:
+    best, best_score = 1.0, -np.inf
+    for t in _TEMPERATURES if objective == "likelihood" else _TEMPERATURES_ERROR:
         pdf = _softmax(t * logits) @ class_pdfs
-        density = pdf[rows, bins] / pdf.sum(axis=1)
-        ll = float(np.average(np.log(np.maximum(density, 1e-300)), weights=weights))
-        if ll > best_ll:
-            best, best_ll = float(t), ll
-    return best
+        if objective == "likelihood":
+            density = pdf[rows, bins] / pdf.sum(axis=1)
+            score = float(np.average(np.log(np.maximum(density, 1e-300)), weights=weights))
+        else:
+            error = angular_difference_deg(pdf.argmax(axis=1).astype(float), angles_deg)
+            score = -float(np.average(error, weights=weights))
+        if score > best_score:
+            best, best_score = float(t), score
+    return best, best_score
+
+
+def _standardised_term(x: np.ndarray, labels: np.ndarray, weights: np.ndarray,
+                       n_classes: int, C: float) -> tuple[np.ndarray, np.ndarray]:
+    """``_multinomial_term`` on ``x`` standardised per column (columns without spread are
+    left centred), the standardisation folded into the returned weights and intercepts."""
+    mean = x.mean(axis=0, dtype=np.float64)
+    scale = x.std(axis=0, dtype=np.float64)
+    scale[scale < 1e-12] = 1.0
+    coef, intercept = _multinomial_term(((x - mean) / scale).astype(np.float32), labels,
+                                        weights, n_classes, C)
+    folded = coef.astype(np.float64) / scale
+    return folded.astype(np.float32), (intercept - folded @ mean).astype(np.float32)
 
 
 def _multinomial_term(x: np.ndarray, labels: np.ndarray, weights: np.ndarray, n_classes: int,

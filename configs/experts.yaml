@@ -42,7 +42,7 @@ train:
   orientation_map: chi2       # linear on the features | on their additive chi2 map
   orientation_map_steps: 3    # frequencies of the chi2 map (output 2 * steps - 1 times the dims)
   orientation_C: 0.3
-  orientation_temperature_folds: 3  # temperature of the term's posteriors, fitted by 3 folds (by person) for the pdf's likelihood (< 2: none)
+  orientation_temperature_folds: 3  # temperature of the posteriors (and the learned weight), fitted by 3 folds (by person) for orientation_objective (< 2: none)
   orientation_with_calib: true  # the term also learns from the calibration people (it is not calibrated on them)
   orientation_objective: error # what the folds fit the temperature (and the learned weight) for: error (MAE of the ML orientation) | likelihood (of the pdf)
   orientation_learned: true   # a 2nd term on learned features: k-means dictionary of colour patches (Coates et al. 2011)

@@ -9,10 +9,11 @@ and an orientation term give
   term trained on every person, fitted on held-out people and background),
 - the mixture weights ``w_i = P(ω_i | x)``: by default the posteriors of an orientation term,
   a multinomial logistic over eight 45° sectors on the additive-χ² map of HOG, signed HOG
-  and the head's HOG and colour (:mod:`frogcli.features.orientation`), a diagonal's
-  probability split half to each neighbouring expert; or (``calibration.weights =
-  "experts"``) a multinomial Platt scaling of the four expert scores on held-out
-  orientation-labelled people, and
+  and the head's HOG and colour (:mod:`frogcli.features.orientation`), mixed with a term
+  on learned patch features (:mod:`frogcli.features.learned`), at a temperature fitted for
+  the ML orientation's error, a diagonal's probability split half to each neighbouring
+  expert; or (``calibration.weights = "experts"``) a multinomial Platt scaling of the four
+  expert scores on held-out orientation-labelled people, and
 - the orientation pdf ``p(θ | x) = Σ_i w_i N_wrapped(θ; μ_i, σ = 45°)`` over 360 one-degree
   bins, normalised to sum 1; the maximum-likelihood orientation is its argmax.
 

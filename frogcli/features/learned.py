@@ -167,19 +167,19 @@ class PatchDictionary:
         summed over its rows, and every region of every grid is a sum of band sums.
         """
         p = self.params
+        # patch positions of a (2 * width) x width box, and the pooling geometry on them
+        h, w = 2 * p.width - p.patch + 1, p.width - p.patch + 1
+        grid_rows = [np.linspace(0, h, rows + 1).astype(int) for rows, _ in p.grids]
+        edges = np.unique(np.concatenate(grid_rows))
+        firsts = [np.searchsorted(edges, r[:-1]) for r in grid_rows]  # a region's bands
+        grid_cols = [np.linspace(0, w, cols + 1).astype(int)[:-1] for _, cols in p.grids]
+        bands = np.empty((len(edges) - 1, w, p.centroids), np.float32)
         out = np.empty((len(windows), p.n_features), np.float32)
         for start in range(0, len(windows), _CHUNK):
             images = _resized(windows[start:start + _CHUNK], p.width, p.box)
-            h, w = images.shape[1] - p.patch + 1, images.shape[2] - p.patch + 1
-            grid_rows = [np.linspace(0, h, rows + 1).astype(int) for rows, _ in p.grids]
-            edges = np.unique(np.concatenate(grid_rows))
-            firsts = [np.searchsorted(edges, r[:-1]) for r in grid_rows]  # a region's bands
-            grid_cols = [np.linspace(0, w, cols + 1).astype(int)[:-1] for _, cols in p.grids]
-            bands = np.empty((len(edges) - 1, w, p.centroids), np.float32)
             for i, image in enumerate(images):
-                view = sliding_window_view(image, (p.patch, p.patch), axis=(0, 1))
                 for k, (y0, y1) in enumerate(pairwise(edges)):
-                    act = self._activations(view[y0:y1].reshape(-1, p.dims))
+                    act = self._activations(_patches(image[None, y0:y1 + p.patch - 1], p.patch))
                     bands[k] = act.reshape(y1 - y0, w, p.centroids).sum(axis=0)
                 pooled = [np.add.reduceat(np.add.reduceat(bands, first, axis=0), cols, axis=1)
                           .ravel() for first, cols in zip(firsts, grid_cols, strict=True)]

@@ -853,7 +853,11 @@ class OrientationExperts:
                    rng: np.random.Generator) -> dict[str, float | int]:
         cfg = self.config
         hog = self._features()
-        s_pos = self.svm_scores(self.features(people.windows, detail=people.detail))
+        # the person calibration reads the SVM scores only; the orientation terms' scores are
+        # needed just for a Platt scaling of the weights (with term weights, the learned
+        # term alone would cost some 27 ms per calibration person)
+        s_pos = self.svm_scores(self.features(people.windows, detail=people.detail,
+                                              orientation=cfg.calibration.weights != "term"))
         negs = sample_windows(negative_images, cfg.calibration.random_negatives, cfg.window, rng)
         hard = mine_hard_negatives(negative_images, hog,
                                    lambda f: self.person_margin(self.svm_scores(f)),

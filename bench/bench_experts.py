@@ -8,12 +8,14 @@
    negative image, the split the model never saw): miss rate at FPPW 1e-3 / 1e-2 of the
    experts, of OpenCV's Daimler detector, and of a plain HOG + one linear SVM trained on the
    same fit data without bootstrapping; orientation MAE and 4-/8-class accuracy of the experts
-   and of a plain HOG + 8-class logistic regression.
+   and of a plain HOG + 8-class logistic regression, on the VIPeR crops and (``_on_inria``) on
+   the INRIA crops of our orientation annotation (``frogcli.io.peds.INRIA_ORIENTATIONS``).
 
 ``--export-val DIR`` also writes the validation split as folders ``frog eval`` reads (outside
 the repository: the shared data must not be committed): ``DIR/people`` (the 64×128 INRIA
-windows and padded VIPeR windows, no flips), ``DIR/orientation`` (VIPeR crops + labels.csv)
-and ``DIR/negatives`` (the validation person-free images).
+windows and padded VIPeR windows, no flips), ``DIR/orientation`` (VIPeR crops + labels.csv),
+``DIR/orientation-inria`` (the INRIA crops of our orientation annotation + labels.csv) and
+``DIR/negatives`` (the validation person-free images).
 
 Usage: python bench/bench_experts.py [--experts PATH] [--skip-accuracy] [--export-val DIR]
 """
@@ -26,6 +28,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import csv  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import time  # noqa: E402
@@ -106,36 +109,58 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     plain = miss_rate_curve(svm.decision_function(x_val_pos), svm.decision_function(x_val_neg))
     result["plain_hog_svm"] = {"miss_1e-3": plain.miss_at(1e-3), "miss_1e-2": plain.miss_at(1e-2),
                                "auc": plain.auc()}
+    # orientation on the VIPeR crops (the issue's measure) and on the annotated INRIA crops
     labelled = ~np.isnan(data.val.angles_deg)
-    result["experts"].update(orientation_scores(out_pos.orientation_deg[labelled],
-                                                data.val.angles_deg[labelled]).to_dict())
+    inria = np.char.startswith(data.val.groups.astype(str), "inria:")
     # plain HOG + 8-class logistic regression on the fit + calibration orientation labels
     train = np.concatenate([data.fit.angles_deg, data.calib.angles_deg])
     x_train = np.vstack([x_fit, hog.compute(data.calib.windows)])
     keep = ~np.isnan(train)
     logreg = LogisticRegression(C=1.0, max_iter=5000).fit(
         x_train[keep], orientation_classes(train[keep], 8))
-    pred = 45.0 * logreg.predict(x_val_pos[labelled])
-    result["plain_hog_logreg8"] = orientation_scores(pred, data.val.angles_deg[labelled]).to_dict()
+    pred = 45.0 * logreg.predict(x_val_pos)
+    for suffix, rows in (("", labelled & ~inria), ("_on_inria", labelled & inria)):
+        if not rows.any():
+            continue
+        ours_rows = orientation_scores(out_pos.orientation_deg[rows], data.val.angles_deg[rows])
+        if suffix:
+            result[f"experts{suffix}"] = ours_rows.to_dict()
+        else:
+            result["experts"].update(ours_rows.to_dict())
+        result[f"plain_hog_logreg8{suffix}"] = orientation_scores(
+            pred[rows], data.val.angles_deg[rows]).to_dict()
     return result
 
 
 def export_val(config: ExpertsConfig, out: Path) -> None:
     """Write the validation split (see the module docstring) under ``out``."""
     from frogcli.features.hog import inria_crop_to_window
-    from frogcli.io.peds import inria_group, list_images, read_orientation_labels, split_groups
+    from frogcli.io.peds import (
+        INRIA_ORIENTATIONS,
+        inria_group,
+        list_images,
+        read_orientation_labels,
+        split_groups,
+    )
 
     data = config.data
     fractions = (config.split.val_fraction, config.split.calib_fraction)
-    for sub in ("people", "orientation", "negatives"):
+    for sub in ("people", "orientation", "orientation-inria", "negatives"):
         (out / sub).mkdir(parents=True, exist_ok=False)
     inria = list_images(data.folder("inria"))
     groups = np.asarray([inria_group(p.name) for p in inria])
-    for path, part in zip(inria, split_groups(groups, fractions, config.split.seed),
-                          strict=True):
+    with open(INRIA_ORIENTATIONS, newline="", encoding="utf-8") as fh:
+        annotated = {row["file"]: row["orientation_deg"] for row in csv.DictReader(fh)}
+    lines = ["file,person_id,camera,orientation_deg"]
+    for path, group, part in zip(inria, groups, split_groups(groups, fractions,
+                                                             config.split.seed), strict=True):
         if part == 1:
             cv2.imwrite(str(out / "people" / path.name),
                         inria_crop_to_window(cv2.imread(str(path))))
+            if path.name in annotated:
+                shutil.copy(path, out / "orientation-inria" / path.name)
+                lines.append(f"{path.name},{group},,{annotated[path.name]}")
+    (out / "orientation-inria" / "labels.csv").write_text("\n".join(lines) + "\n")
     rows = read_orientation_labels(data.folder("viper"))
     ids = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
     lines = ["file,person_id,camera,orientation_deg"]

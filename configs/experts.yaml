@@ -4,6 +4,7 @@ data:
   inria: inria-pos            # 96x160 INRIA crops (64x128 window + 16 px border)
   viper: viper-orientation    # tight 48x128 crops + labels.csv (orientation_deg)
   negatives: negatives        # person-free images
+  inria_orientation: default  # orientations of INRIA crops: default (our annotation, in the package) | a CSV file,orientation_deg | '' (none)
 split:                        # by source image / person / negative image, never mixed
   val_fraction: 0.2           # validation people (reported only)
   calib_fraction: 0.15        # held-out people for the Platt scalings

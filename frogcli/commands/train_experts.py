@@ -64,11 +64,14 @@ def register(app: typer.Typer) -> None:
                       f"{100 * val['miss_rate_fppw_1e-2']:.2f} % (OpenCV Daimler "
                       f"{100 * val.get('daimler_miss_rate_fppw_1e-2', float('nan')):.2f} %)"),
                      ("val orientation", _orientation_line(val))]
+            if "inria_orientation_mae_deg" in val:
+                rows.append(("val orientation, INRIA", _orientation_line(val, "inria_")))
         console.out.print(console.key_value_table("frog train-experts", rows))
 
 
-def _orientation_line(val: dict) -> str:
+def _orientation_line(val: dict, prefix: str = "") -> str:
     nan = float("nan")
-    return (f"MAE {val.get('orientation_mae_deg', nan):.1f}°, 4-class "
-            f"{100 * val.get('orientation_accuracy4', nan):.1f} %, 8-class "
-            f"{100 * val.get('orientation_accuracy8', nan):.1f} %")
+    key = f"{prefix}orientation"
+    return (f"MAE {val.get(f'{key}_mae_deg', nan):.1f}°, 4-class "
+            f"{100 * val.get(f'{key}_accuracy4', nan):.1f} %, 8-class "
+            f"{100 * val.get(f'{key}_accuracy8', nan):.1f} %")

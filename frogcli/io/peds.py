@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,11 @@ from frogcli.io.images import images_in, read_image
 
 LABELS_FILE = "labels.csv"
 LABEL_COLUMNS = ("file", "orientation_deg")
+#: Our body-orientation annotation of INRIA Person crops (``file, orientation_deg``; see
+#: ``data/README.md``): the people whose orientation is clear, most of them facing the camera
+#: or away from it.
+INRIA_ORIENTATIONS = Path(__file__).resolve().parent.parent / "resources" / "labels" / \
+    "inria-orientation.csv"
 _INRIA_NAME = re.compile(r"(.*\d)[a-z]*\.[^.]+$", re.IGNORECASE)
 
 
@@ -137,24 +142,67 @@ def read_orientation_labels(folder: Path) -> list[dict[str, str]]:
     if not path.is_file():
         raise DataError(f"{folder} has no {LABELS_FILE}: expected columns file, person_id, "
                         "camera, orientation_deg")
+    rows = _label_rows(path, "file, person_id, camera, orientation_deg")
+    for line, row in enumerate(rows, start=2):
+        if not (Path(folder) / row["file"]).is_file():
+            raise DataError(f"{path} line {line}: {row['file']} does not exist in {folder}")
+    return rows
+
+
+def with_orientations(people: PersonWindows, path: Path, strict: bool = True
+                      ) -> PersonWindows:
+    """``people`` with the body orientations a CSV ``file, orientation_deg`` gives them by
+    file name (e.g. ``INRIA_ORIENTATIONS`` for INRIA crops); the others keep theirs.
+
+    Parameters
+    ----------
+    people : PersonWindows
+    path : Path
+        The CSV; angles in degrees (0 = facing the camera, 90 = facing image right).
+    strict : bool
+        Every listed file must be among ``people.names`` (else only those present are read).
+
+    Raises
+    ------
+    DataError
+        Missing file or columns, bad angle; with ``strict``, a listed crop not in ``people``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"orientation list {path} does not exist: give a CSV with columns "
+                        "file, orientation_deg (or '' for none)")
+    labels = {row["file"]: float(row["orientation_deg"])
+              for row in _label_rows(path, "file, orientation_deg")}
+    present = set(people.names.tolist())
+    missing = [name for name in labels if name not in present]
+    if strict and missing:
+        raise DataError(f"{path}: {len(missing)} listed crop(s) are not in the set, e.g. "
+                        f"{missing[0]}: list only crops of that folder")
+    angles = people.angles_deg.copy()
+    for i, name in enumerate(people.names.tolist()):
+        if name in labels:
+            angles[i] = np.mod(labels[name], 360.0)
+    return replace(people, angles_deg=angles)
+
+
+def _label_rows(path: Path, expected: str) -> list[dict[str, str]]:
+    """Rows of the orientation CSV ``path`` with a numeric ``orientation_deg`` each
+    (``expected`` names the columns in the messages)."""
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
         columns = [c.strip() for c in (reader.fieldnames or [])]
         missing = [c for c in LABEL_COLUMNS if c not in columns]
         if missing:
-            raise DataError(f"{path} lacks column(s) {', '.join(missing)}: expected file, "
-                            "person_id, camera, orientation_deg")
+            raise DataError(f"{path} lacks column(s) {', '.join(missing)}: expected {expected}")
         rows = [{k.strip(): (v or "").strip() for k, v in row.items() if k} for row in reader]
     if not rows:
-        raise DataError(f"{path} lists no crops: add rows file,person_id,camera,orientation_deg")
+        raise DataError(f"{path} lists no crops: add rows {expected.replace(', ', ',')}")
     for line, row in enumerate(rows, start=2):
         try:
             float(row["orientation_deg"])
         except ValueError:
             raise DataError(f"{path} line {line}: orientation_deg {row['orientation_deg']!r} "
                             "is not a number of degrees") from None
-        if not (Path(folder) / row["file"]).is_file():
-            raise DataError(f"{path} line {line}: {row['file']} does not exist in {folder}")
     return rows
 
 

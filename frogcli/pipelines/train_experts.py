@@ -20,11 +20,13 @@ from frogcli.evaluation.orientation import orientation_scores
 from frogcli.features.hog import HogFeatures, HogParams, WindowConvention
 from frogcli.features.windows import sample_windows
 from frogcli.io.peds import (
+    INRIA_ORIENTATIONS,
     PersonWindows,
     read_inria_crops,
     read_negative_images,
     read_orientation_crops,
     split_groups,
+    with_orientations,
 )
 from frogcli.models.experts import (
     CalibrationSection,
@@ -49,12 +51,20 @@ class DataSection:
     inria, viper, negatives : str
         Sub-folders (or absolute paths): INRIA 96×160 crops, orientation-labelled tight
         crops with ``labels.csv``, person-free images.
+    inria_orientation : str
+        Body orientations of INRIA crops, a CSV ``file, orientation_deg``: ``default`` is
+        our annotation shipped with the package (``frogcli.io.peds.INRIA_ORIENTATIONS``;
+        the crops of it that are in ``inria``), a path (every listed crop must be in
+        ``inria``), or empty for none. The orientation crops come from one campus and two
+        cameras, one seeing nearly only fronts and the other nearly only backs; without
+        other people the orientation term tells the cameras apart instead of the body.
     """
 
     root: str = ""
     inria: str = "inria-pos"
     viper: str = "viper-orientation"
     negatives: str = "negatives"
+    inria_orientation: str = "default"
 
     def folder(self, which: Literal["inria", "viper", "negatives"]) -> Path:
         """The resolved folder of one set."""
@@ -157,6 +167,10 @@ def load_experts_data(config: ExpertsConfig) -> ExpertsData:
     data, split = config.data, config.split
     detail = config.train.term_detail
     inria = read_inria_crops(data.folder("inria"), config.window, detail)
+    if data.inria_orientation:
+        default = data.inria_orientation == "default"
+        inria = with_orientations(inria, INRIA_ORIENTATIONS if default
+                                  else Path(data.inria_orientation), strict=not default)
     viper = read_orientation_crops(data.folder("viper"), config.window, tight=True,
                                    detail=detail)
     images, names = read_negative_images(data.folder("negatives"))
@@ -174,6 +188,7 @@ def load_experts_data(config: ExpertsConfig) -> ExpertsData:
         return [images[i] for i in np.flatnonzero(part_n == k)]
 
     counts = {"inria_crops": len(inria), "viper_crops": len(viper),
+              "inria_labelled": int((~np.isnan(inria.angles_deg)).sum()),
               "negative_images": len(images)}
     for k, name in enumerate(("fit", "val", "calib")):
         counts[f"{name}_inria"] = int((part_i == k).sum())
@@ -201,11 +216,14 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
         result.update({"daimler_miss_rate_fppw_1e-3": peer.miss_at(1e-3),
                        "daimler_miss_rate_fppw_1e-2": peer.miss_at(1e-2),
                        "daimler_auc": peer.auc()})
+    # the orientation crops (the issue's measure) and the annotated INRIA crops, apart
     labelled = ~np.isnan(people.angles_deg)
-    if labelled.any():
-        scores = orientation_scores(out_pos.orientation_deg[labelled],
-                                    people.angles_deg[labelled])
-        result.update({f"orientation_{k}": v for k, v in scores.to_dict().items()})
+    inria = np.char.startswith(people.groups.astype(str), "inria:")
+    for prefix, rows in (("orientation_", labelled & ~inria),
+                         ("inria_orientation_", labelled & inria)):
+        if rows.any():
+            scores = orientation_scores(out_pos.orientation_deg[rows], people.angles_deg[rows])
+            result.update({f"{prefix}{k}": v for k, v in scores.to_dict().items()})
     return result
 
 

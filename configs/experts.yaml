@@ -51,7 +51,7 @@ train:
   orientation_learned_patch: 6        # patch side (px)
   orientation_learned_width: 64       # each box read at this width (height 2x)
   orientation_learned_boxes:          # parts of the detail window (x0, y0, x1, y1 fractions), a dictionary + logistic each
-  - [0.0, 0.0, 1.0, 1.0]              # the whole window
+  - [0.219, 0.125, 0.781, 0.875]      # the person (where a padded VIPeR crop has pixels)
   - [0.1667, 0.0833, 0.8333, 0.75]    # the upper body, head to hips
   orientation_learned_grids:          # pooling grids (rows, cols) of the codes
   - [4, 8]

@@ -157,16 +157,18 @@ class TrainSection:
         window: per box of ``orientation_learned_boxes`` a dictionary and a multinomial
         logistic on its codes. The boxes' logits are averaged and added to the HOG term's
         with a weight fitted by the folds (the posteriors' weighted geometric mean). 5-fold
-        CV by person on VIPeR, at the error's temperature: MAE 16.5° -> 14.3°, 8-class
-        77.3 % -> 79.2 %; the validation split: 16.9° -> 16.5°. Needs
-        ``calibration.weights = term``.
+        CV by person on VIPeR, at the error's temperature: MAE 16.5° -> 14.0°, 8-class
+        77.3 % -> 79.4 %. Needs ``calibration.weights = term``.
     orientation_learned_centroids, orientation_learned_patch : int
         Dictionary size and patch side (px).
     orientation_learned_width : int
         Each box is read at this width (height twice it).
     orientation_learned_boxes : list of (x0, y0, x1, y1)
-        The parts of the window read, as fractions of its width and height: the whole
-        window, and the upper body (head to hips) at the detail window's resolution.
+        The parts of the window read, as fractions of its width and height: the person's
+        box (where a padded tight crop has its pixels: the padding's replicated rows and
+        columns are no evidence of anything, and a window cut from a real image has
+        background there; 5-fold CV with the upper body, 14.3° for the whole window -> 14.0°),
+        and the upper body (head to hips).
     orientation_learned_grids : list of (rows, cols)
         Pooling grids of the codes (4×8: coarse rows of narrow columns; 8×4).
     orientation_learned_samples : int
@@ -212,7 +214,7 @@ class TrainSection:
     orientation_learned_patch: int = 6
     orientation_learned_width: int = 64
     orientation_learned_boxes: tuple[tuple[float, float, float, float], ...] = (
-        (0.0, 0.0, 1.0, 1.0), (0.1667, 0.0833, 0.8333, 0.75))
+        (0.219, 0.125, 0.781, 0.875), (0.1667, 0.0833, 0.8333, 0.75))
     orientation_learned_grids: tuple[tuple[int, int], ...] = ((4, 8), (8, 4))
     orientation_learned_samples: int = 200_000
     orientation_learned_C: float = 0.03

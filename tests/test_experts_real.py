@@ -31,8 +31,12 @@ def test_default_model_on_validation_split(shared_data: Path) -> None:
     assert val["miss_rate_fppw_1e-3"] <= 0.08
     assert val["miss_rate_fppw_1e-3"] < 0.75 * val["daimler_miss_rate_fppw_1e-3"]
     # mixture weights from the 8-sector χ² orientation term on HOG, signed HOG and the head,
-    # with the learned term, t and a fitted for the error (92.8 %, 16.5°; without the learned
-    # term, t for the likelihood: 93.5 %, 18.3°; SVM-score weights: 84 %, 35.5°; linear
-    # 4-class term, no head: 89.6 %, 27.4°)
-    assert val["orientation_accuracy4"] >= 0.92
-    assert val["orientation_mae_deg"] <= 17.0
+    # with the learned term, t and a fitted for the error, trained with our INRIA annotation
+    # (VIPeR crops 95.3 %, 14.9°; before the annotation 92.8 %, 16.5°; without the learned
+    # term, t for the likelihood: 93.5 %, 18.3°; SVM-score weights: 84 %, 35.5°)
+    assert val["orientation_accuracy4"] >= 0.93
+    assert val["orientation_mae_deg"] <= 16.0
+    # the annotated INRIA crops, other cameras and places: 87.6 %, 21.1° (trained on the
+    # VIPeR crops alone: 47.9 %, 81.3°, the two VIPeR cameras learnt instead of the body)
+    assert val["inria_orientation_accuracy4"] >= 0.8
+    assert val["inria_orientation_mae_deg"] <= 28.0

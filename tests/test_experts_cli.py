@@ -85,6 +85,19 @@ def test_train_experts_bad_data_root(tmp_path: Path) -> None:
     assert not out.exists()
 
 
+def test_train_experts_bad_orientation_list(tiny_data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "x.h5"
+    listed = tmp_path / "mine.csv"
+    listed.write_text("file,orientation_deg\nnot-a-crop.png,180\n", encoding="utf-8")
+    for path, needle in ((tmp_path / "none.csv", "does not exist"),
+                         (listed, "1 listed crop(s) are not in the set")):
+        result = runner.invoke(app, ["train-experts", "-o", str(out), "--set",
+                                     f"data.root={tiny_data}", "--set",
+                                     f"data.inria_orientation={path}"])
+        _one_line_error(result, needle)
+        assert not out.exists()
+
+
 def test_classify_json_and_pdf(tiny_experts: Path, windows_dir: Path) -> None:
     result = runner.invoke(app, ["classify", "--experts", str(tiny_experts), str(windows_dir),
                                  "--json", "--pdf"])

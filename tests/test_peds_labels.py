@@ -13,11 +13,11 @@ from frogcli.errors import DataError
 from frogcli.io.peds import INRIA_ORIENTATIONS, PersonWindows, inria_group, with_orientations
 
 
-def _people(names: list[str], angles: list[float] | None = None) -> PersonWindows:
+def _people(names: list[str]) -> PersonWindows:
+    """Unlabelled INRIA-like people named ``names``."""
     n = len(names)
     return PersonWindows(np.zeros((n, 96, 48, 3), np.uint8),
-                         np.asarray([inria_group(name) for name in names]),
-                         np.full(n, np.nan) if angles is None else np.asarray(angles, float),
+                         np.asarray([inria_group(name) for name in names]), np.full(n, np.nan),
                          np.asarray(names))
 
 

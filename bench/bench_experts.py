@@ -28,7 +28,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
-import csv  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import time  # noqa: E402
@@ -40,13 +39,16 @@ from sklearn.linear_model import LogisticRegression  # noqa: E402
 from sklearn.svm import LinearSVC  # noqa: E402
 
 from frogcli.evaluation.detection import daimler_scores, miss_rate_curve  # noqa: E402
-from frogcli.evaluation.orientation import orientation_scores  # noqa: E402
 from frogcli.features.hog import HogFeatures, HogParams  # noqa: E402
 from frogcli.features.orientation import orientation_classes  # noqa: E402
 from frogcli.features.windows import sample_windows  # noqa: E402
 from frogcli.io.peds import read_negative_images  # noqa: E402
 from frogcli.models.experts import OrientationExperts  # noqa: E402
-from frogcli.pipelines.train_experts import ExpertsConfig, load_experts_data  # noqa: E402
+from frogcli.pipelines.train_experts import (  # noqa: E402
+    ExpertsConfig,
+    load_experts_data,
+    orientation_by_source,
+)
 
 
 def _best_of(fn, repeats: int = 3) -> float:
@@ -109,9 +111,6 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     plain = miss_rate_curve(svm.decision_function(x_val_pos), svm.decision_function(x_val_neg))
     result["plain_hog_svm"] = {"miss_1e-3": plain.miss_at(1e-3), "miss_1e-2": plain.miss_at(1e-2),
                                "auc": plain.auc()}
-    # orientation on the VIPeR crops (the measure) and on the annotated INRIA crops
-    labelled = ~np.isnan(data.val.angles_deg)
-    inria = np.char.startswith(data.val.groups.astype(str), "inria:")
     # plain HOG + 8-class logistic regression on the fit + calibration orientation labels
     train = np.concatenate([data.fit.angles_deg, data.calib.angles_deg])
     x_train = np.vstack([x_fit, hog.compute(data.calib.windows)])
@@ -119,16 +118,13 @@ def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
     logreg = LogisticRegression(C=1.0, max_iter=5000).fit(
         x_train[keep], orientation_classes(train[keep], 8))
     pred = 45.0 * logreg.predict(x_val_pos)
-    for suffix, rows in (("", labelled & ~inria), ("_on_inria", labelled & inria)):
-        if not rows.any():
-            continue
-        ours_rows = orientation_scores(out_pos.orientation_deg[rows], data.val.angles_deg[rows])
-        if suffix:
-            result[f"experts{suffix}"] = ours_rows.to_dict()
-        else:
-            result["experts"].update(ours_rows.to_dict())
-        result[f"plain_hog_logreg8{suffix}"] = orientation_scores(
-            pred[rows], data.val.angles_deg[rows]).to_dict()
+    # orientation on the VIPeR crops (the measure) and on the annotated INRIA crops
+    on = {"": "", "inria_": "_on_inria"}
+    for prefix, scores in orientation_by_source(out_pos.orientation_deg, data.val).items():
+        key = f"experts{on[prefix]}"
+        result[key] = {**result.get(key, {}), **scores.to_dict()}
+    for prefix, scores in orientation_by_source(pred, data.val).items():
+        result[f"plain_hog_logreg8{on[prefix]}"] = scores.to_dict()
     return result
 
 
@@ -140,6 +136,7 @@ def export_val(config: ExpertsConfig, out: Path) -> None:
         inria_group,
         list_images,
         read_orientation_labels,
+        read_orientation_list,
         split_groups,
     )
 
@@ -149,8 +146,7 @@ def export_val(config: ExpertsConfig, out: Path) -> None:
         (out / sub).mkdir(parents=True, exist_ok=False)
     inria = list_images(data.folder("inria"))
     groups = np.asarray([inria_group(p.name) for p in inria])
-    with open(INRIA_ORIENTATIONS, newline="", encoding="utf-8") as fh:
-        annotated = {row["file"]: row["orientation_deg"] for row in csv.DictReader(fh)}
+    annotated = read_orientation_list(INRIA_ORIENTATIONS)
     lines = ["file,person_id,camera,orientation_deg"]
     for path, group, part in zip(inria, groups, split_groups(groups, fractions,
                                                              config.split.seed), strict=True):
@@ -159,7 +155,7 @@ def export_val(config: ExpertsConfig, out: Path) -> None:
                         inria_crop_to_window(cv2.imread(str(path))))
             if path.name in annotated:
                 shutil.copy(path, out / "orientation-inria" / path.name)
-                lines.append(f"{path.name},{group},,{annotated[path.name]}")
+                lines.append(f"{path.name},{group},,{annotated[path.name]:g}")
     (out / "orientation-inria" / "labels.csv").write_text("\n".join(lines) + "\n")
     rows = read_orientation_labels(data.folder("viper"))
     ids = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])

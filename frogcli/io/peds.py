@@ -30,6 +30,7 @@ LABEL_COLUMNS = ("file", "orientation_deg")
 #: or away from it.
 INRIA_ORIENTATIONS = Path(__file__).resolve().parent.parent / "resources" / "labels" / \
     "inria-orientation.csv"
+_INRIA_PREFIX = "inria:"
 _INRIA_NAME = re.compile(r"(.*\d)[a-z]*\.[^.]+$", re.IGNORECASE)
 
 
@@ -109,7 +110,12 @@ def inria_group(name: str) -> str:
     (``crop001001a.png``, ``crop001001c.png`` -> ``inria:crop001001``; ``person_044a.png`` ->
     ``inria:person_044``), else the file's own stem."""
     match = _INRIA_NAME.match(name)
-    return f"inria:{match.group(1)}" if match else f"inria:{Path(name).stem}"
+    return f"{_INRIA_PREFIX}{match.group(1) if match else Path(name).stem}"
+
+
+def from_inria(groups: np.ndarray) -> np.ndarray:
+    """Which of the split ``groups`` (``PersonWindows.groups``) are INRIA crops': bool."""
+    return np.char.startswith(np.asarray(groups).astype(str), _INRIA_PREFIX)
 
 
 def read_inria_crops(folder: Path, convention: WindowConvention, detail: int = 1
@@ -167,12 +173,7 @@ def with_orientations(people: PersonWindows, path: Path, strict: bool = True
     DataError
         Missing file or columns, bad angle; with ``strict``, a listed crop not in ``people``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"orientation list {path} does not exist: give a CSV with columns "
-                        "file, orientation_deg (or '' for none)")
-    labels = {row["file"]: float(row["orientation_deg"])
-              for row in _label_rows(path, "file, orientation_deg")}
+    labels = read_orientation_list(path)
     present = set(people.names.tolist())
     missing = [name for name in labels if name not in present]
     if strict and missing:
@@ -183,6 +184,22 @@ def with_orientations(people: PersonWindows, path: Path, strict: bool = True
         if name in labels:
             angles[i] = np.mod(labels[name], 360.0)
     return replace(people, angles_deg=angles)
+
+
+def read_orientation_list(path: Path) -> dict[str, float]:
+    """File name -> orientation (degrees) of a CSV ``file, orientation_deg``.
+
+    Raises
+    ------
+    DataError
+        Missing file or columns, bad angle.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"orientation list {path} does not exist: give a CSV with columns "
+                        "file, orientation_deg (or '' for none)")
+    return {row["file"]: float(row["orientation_deg"])
+            for row in _label_rows(path, "file, orientation_deg")}
 
 
 def _label_rows(path: Path, expected: str) -> list[dict[str, str]]:

@@ -16,12 +16,13 @@ import numpy as np
 
 from frogcli.errors import ConfigError
 from frogcli.evaluation.detection import daimler_scores, miss_rate_curve
-from frogcli.evaluation.orientation import orientation_scores
+from frogcli.evaluation.orientation import OrientationScores, orientation_scores
 from frogcli.features.hog import HogFeatures, HogParams, WindowConvention
 from frogcli.features.windows import sample_windows
 from frogcli.io.peds import (
     INRIA_ORIENTATIONS,
     PersonWindows,
+    from_inria,
     read_inria_crops,
     read_negative_images,
     read_orientation_crops,
@@ -216,15 +217,21 @@ def validate(model: OrientationExperts, people: PersonWindows, negative_images: 
         result.update({"daimler_miss_rate_fppw_1e-3": peer.miss_at(1e-3),
                        "daimler_miss_rate_fppw_1e-2": peer.miss_at(1e-2),
                        "daimler_auc": peer.auc()})
-    # the orientation crops (the issue's measure) and the annotated INRIA crops, apart
-    labelled = ~np.isnan(people.angles_deg)
-    inria = np.char.startswith(people.groups.astype(str), "inria:")
-    for prefix, rows in (("orientation_", labelled & ~inria),
-                         ("inria_orientation_", labelled & inria)):
-        if rows.any():
-            scores = orientation_scores(out_pos.orientation_deg[rows], people.angles_deg[rows])
-            result.update({f"{prefix}{k}": v for k, v in scores.to_dict().items()})
+    for prefix, scores in orientation_by_source(out_pos.orientation_deg, people).items():
+        result.update({f"{prefix}orientation_{k}": v for k, v in scores.to_dict().items()})
     return result
+
+
+def orientation_by_source(estimates_deg: np.ndarray, people: PersonWindows
+                          ) -> dict[str, OrientationScores]:
+    """Orientation scores of ``estimates_deg`` (one per person) against the labelled people,
+    per source: ``""`` the orientation crops (VIPeR: the issue's measure), ``"inria_"`` the
+    annotated INRIA crops; a source without labelled people is left out."""
+    labelled = ~np.isnan(people.angles_deg)
+    inria = from_inria(people.groups)
+    return {prefix: orientation_scores(estimates_deg[rows], people.angles_deg[rows])
+            for prefix, rows in (("", labelled & ~inria), ("inria_", labelled & inria))
+            if rows.any()}
 
 
 def _daimler_on(window: WindowConvention, pos: np.ndarray,

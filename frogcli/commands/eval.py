@@ -51,6 +51,8 @@ def register(app: typer.Typer) -> None:
                                           "or 49."),
         seed: int = typer.Option(0, "--seed", help="Seed of any sampling (e.g. negative "
                                  "windows)."),
+        run: Path | None = typer.Option(None, "--run", help="Output folder of frog run "
+                                        "(tracking: tracks.txt, run.json, detections.jsonl)."),
         force: bool = ForceOption,
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
@@ -70,7 +72,7 @@ def register(app: typer.Typer) -> None:
             "negatives": negatives, "experts": experts, "model": model,
             "methods": _split(methods), "max_disparity": max_disparity,
             "fitters": _split(fitters), "init": init, "norm": norm, "points": points,
-            "seed": seed,
+            "seed": seed, "run": run,
         }
         options = EvalOptions(rig=rig, output=output, force=force, extra=extra)
         reports = evaluate_datasets(datasets, options, kind)

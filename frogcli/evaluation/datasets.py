@@ -163,10 +163,10 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
 
 def _load_builtin_kinds() -> None:
     # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
-    # Order matters: face folders (images with landmark files) before bare window folders.
-    from frogcli.evaluation import (  # noqa: F401
-        calibration,
-        faces,
-        stereo,
-        windows,
-    )
+    # Order matters (imported by name so that sorting imports cannot change it): tracking
+    # sequences first (a generated one has left/ + right/ like chessboard pairs), face
+    # folders (images with landmark files) before bare window folders.
+    import importlib
+
+    for name in ("tracking", "calibration", "faces", "stereo", "windows"):
+        importlib.import_module(f"frogcli.evaluation.{name}")

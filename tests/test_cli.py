@@ -1,13 +1,13 @@
 """Every command's --help, and bad input: one line, exit 2, nothing written."""
 
 import json
-import shutil
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+from frogcli.errors import FrogError
 from tests.cli_helpers import assert_one_line_error, run
 
 COMMANDS = ["calibrate", "rectify", "disparity", "ground-plane", "train-experts", "classify",
@@ -169,11 +169,43 @@ def test_eval_chessboard_needs_rig(sample_copy: Path) -> None:
 
 
 def test_debug_shows_traceback(tmp_path: Path) -> None:
+    """--debug lets the library error itself through (a traceback); without it the same
+    error ends as one line and SystemExit(2)."""
     result = run("--debug", "info", tmp_path / "none.h5")
-    assert result.exit_code != 0 and result.exception is not None
+    assert isinstance(result.exception, FrogError), repr(result.exception)
+    assert "does not exist" in str(result.exception)
+    plain = run("info", tmp_path / "none.h5")
+    assert isinstance(plain.exception, SystemExit) and plain.exit_code == 2
 
 
-def test_list_file(sample_pairs: Path, tmp_path: Path) -> None:
-    shutil.copy(sample_pairs / "stereo_calib.xml", tmp_path / "list.xml")
-    result = run("eval", "--dataset", sample_pairs, "--list-kinds")
-    assert result.exit_code == 0 and "stereo-chessboard" in result.stdout
+def test_calibrate_list_and_alpha(sample_pairs: Path, tmp_path: Path) -> None:
+    """`--list` calibrates on the listed pairs only, and `--alpha 1` keeps every source
+    pixel: the raw border of both images lands inside the rectified images (at alpha 0 it
+    falls up to ~40 px outside). Seven of the thirteen pairs, one refinement, no
+    fronto-parallel pass: a few seconds."""
+    from frogcli.io.rig import read_rig
+
+    listed = ["01", "03", "05", "07", "09", "12", "14"]
+    names = "".join(f'"left{i}.jpg"\n"right{i}.jpg"\n' for i in listed)
+    (tmp_path / "list.xml").write_text(f'<?xml version="1.0"?>\n<opencv_storage>\n'
+                                       f"<imagelist>\n{names}</imagelist>\n</opencv_storage>\n")
+    rig_path = tmp_path / "rig.yaml"
+    result = run("calibrate", "--stereo-dir", sample_pairs, "--list", tmp_path / "list.xml",
+                 "--board", "9x6", "-o", rig_path, "--model", "pinhole", "--alpha", "1",
+                 "--set", "corners.refinements=[subpix:0.25]",
+                 "--set", "corners.frontal_refinement=false", "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["views_used"] == [f"left{i}.jpg" for i in listed]
+    assert summary["pairs_total"] == 7
+    assert summary["rectified_dy_rms"] < 0.15     # 0.106 px measured
+    rig = read_rig(rig_path)
+    assert rig.alpha == 1.0
+    w, h = rig.image_size
+    t = np.linspace(0.0, 1.0, 50)
+    border = np.vstack([np.c_[t * (w - 1), np.zeros(50)], np.c_[t * (w - 1), np.full(50, h - 1)],
+                        np.c_[np.zeros(50), t * (h - 1)], np.c_[np.full(50, w - 1), t * (h - 1)]])
+    for side in ("left", "right"):
+        rect = rig.rectify_points(border, side)
+        assert (rect >= -0.5).all() and (rect <= [w - 0.5, h - 0.5]).all(), (
+            side, rect.min(axis=0), rect.max(axis=0))

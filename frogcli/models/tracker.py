@@ -562,7 +562,9 @@ class Tracker:
         d2 : (T, M) float
             Rows in track-id order.
         """
-        d2, _ = self._pair_costs(_check_measurements(measurements))
+        measurements = _check_measurements(measurements)
+        R = measurement_noise(np.array([m.box[3] for m in measurements]), self.config)
+        d2, _ = self._pair_costs(measurements, R)
         return d2
 
     def update(self, measurements: Sequence[Measurement]) -> list[TrackState]:
@@ -585,12 +587,12 @@ class Tracker:
         """
         config = self.config
         measurements = _check_measurements(measurements)
-        d2, logdet = self._pair_costs(measurements)
+        R = measurement_noise(np.array([m.box[3] for m in measurements]), config)
+        d2, logdet = self._pair_costs(measurements, R)
         # Cost = the Gaussian's negative log-likelihood (up to 1/2 and a constant): without
         # ln det S a coasting track, whose grown S shrinks every d², would take detections
         # from a track that was just updated.
         pairs = assign(d2 + logdet, d2 <= config.gate)
-        R = measurement_noise(np.array([m.box[3] for m in measurements]), config)
         matched_tracks = {i for i, _ in pairs}
         matched_measurements = {j for _, j in pairs}
         for i, j in pairs:
@@ -614,14 +616,15 @@ class Tracker:
         self.predict(dt)
         return self.update(measurements)
 
-    def _pair_costs(self, measurements: list[Measurement]) -> tuple[np.ndarray, np.ndarray]:
-        """(T, M) squared Mahalanobis distances and ``ln det S`` of every pair."""
+    def _pair_costs(self, measurements: list[Measurement], R: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """(T, M) squared Mahalanobis distances and ``ln det S`` of every pair; ``R``
+        (M, 3, 3) the measurements' covariances."""
         n_tracks, n_meas = len(self._tracks), len(measurements)
         if n_tracks == 0 or n_meas == 0:
             return np.zeros((n_tracks, n_meas)), np.zeros((n_tracks, n_meas))
         H = MEASUREMENT_MATRIX
         z = np.stack([m.z for m in measurements])
-        R = measurement_noise(z[:, 2], self.config)
         x_pred = np.stack([H @ t.x for t in self._tracks])
         hph = np.stack([H @ t.P @ H.T for t in self._tracks])
         S = hph[:, None] + R[None]

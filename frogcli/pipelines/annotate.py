@@ -140,12 +140,13 @@ def draw_frame(image: np.ndarray, record: dict, plane: GroundPlane | None = None
     if inset and any(_ground_of(t) is not None for t in tracks):
         iw = max(120, round(INSET_WIDTH_SHARE * w))
         ih = min(iw, h - 2)
-        view, alpha = _birdseye(record, (iw, ih), max_range_m, plane)
+        view, drawn = _birdseye(record, (iw, ih), max_range_m, plane)
         margin = max(1, round(6 * scale))
         x0, y0 = max(0, w - iw - margin), min(margin, h - ih)
-        roi = out[y0:y0 + ih, x0:x0 + iw].astype(np.float32)
-        a = alpha[..., None]
-        out[y0:y0 + ih, x0:x0 + iw] = np.rint(a * view + (1 - a) * roi).astype(np.uint8)
+        roi = out[y0:y0 + ih, x0:x0 + iw]
+        blended = cv2.addWeighted(view, INSET_ALPHA, roi, 1 - INSET_ALPHA, 0)
+        np.copyto(blended, view, where=drawn[..., None])
+        roi[:] = blended
     _draw_status(out, record)
     return out
 
@@ -178,7 +179,7 @@ def birdseye(record: dict, size: tuple[int, int], max_range_m: float = 25.0,
 
 def _birdseye(record: dict, size: tuple[int, int], max_range_m: float,
               plane: GroundPlane | None) -> tuple[np.ndarray, np.ndarray]:
-    """The inset and its opacity per pixel (the background translucent, drawings opaque)."""
+    """The inset and where it is drawn on (opaque there; its background is translucent)."""
     w, h = int(size[0]), int(size[1])
     if w < 40 or h < 40 or not max_range_m > 0:
         raise ConfigError(f"the bird's-eye view needs at least 40x40 px and a positive range, "
@@ -242,10 +243,13 @@ def _birdseye(record: dict, size: tuple[int, int], max_range_m: float,
             if pdf.shape != (360,):
                 raise DataError(f"track {track['id']}'s orientation_pdf has {pdf.size} bins, "
                                 "expected 360: write records with the run's format")
-            top_p = float(pdf.max())
+            # At 3° steps (each the largest of its 3 bins, so no peak is lost): a third of
+            # the segments to draw, no visible difference at this size.
+            pooled = pdf.reshape(120, 3).max(axis=1)
+            top_p = float(pooled.max())
             if top_p > 0:
-                dirs = facing_vector(ground, np.arange(360.0)) * np.array([1.0, -1.0])
-                curve = centre + dirs * (radius_px * pdf / top_p)[:, None]
+                dirs = facing_vector(ground, np.arange(1.0, 360.0, 3.0)) * np.array([1.0, -1.0])
+                curve = centre + dirs * (radius_px * pooled / top_p)[:, None]
                 cv2.polylines(view, [np.round(curve * 16).astype(np.int32)], True, colour,
                               max(1, round(0.8 * k)), _AA, shift=4)
         if track.get("orientation_deg") is not None:
@@ -259,8 +263,8 @@ def _birdseye(record: dict, size: tuple[int, int], max_range_m: float,
                     max(2, round(2.5 * k)), _AA)
         cv2.putText(view, str(track["id"]), at, _FONT, font * 1.1, colour, max(1, round(k)),
                     _AA)
-    alpha = np.where(np.any(view != base, axis=2), 1.0, INSET_ALPHA).astype(np.float32)
-    return view, alpha
+    b, g, r = cv2.split(cv2.absdiff(view, base))
+    return view, cv2.bitwise_or(cv2.bitwise_or(b, g), r) > 0
 
 
 def _field_of_view(plane: GroundPlane, max_range_m: float) -> np.ndarray | None:
@@ -453,9 +457,8 @@ def _text_box(out: np.ndarray, text: str, corner: tuple[int, int], font: float,
     y0 = corner[1] - bh if anchor == "bottom" else corner[1]
     y0 = int(np.clip(y0, 0, max(0, h - bh)))
     x1, y1 = min(w, x0 + tw + 2 * pad), min(h, y0 + bh)
-    roi = out[y0:y1, x0:x1].astype(np.float32)
-    out[y0:y1, x0:x1] = np.rint(alpha * np.array(bg, np.float32)
-                                + (1 - alpha) * roi).astype(np.uint8)
+    roi = out[y0:y1, x0:x1]
+    roi[:] = cv2.addWeighted(np.full_like(roi, bg), alpha, roi, 1 - alpha, 0)
     cv2.putText(out, text, (x0 + pad, y0 + pad + th), _FONT, font, colour, thick, _AA)
     return bh
 

@@ -90,6 +90,7 @@ _WEB_FILES = {
 _HELLO = object()  # queued before a client's next frame when its hello is due
 _START_TIMEOUT_S = 10.0
 _CLOSE_TIMEOUT_S = 5.0
+_CLOSE_GRACE_S = 1.0  # for clients to finish the closing handshake; then they are cut
 
 # the servers log through this logger (websockets' handshake errors, failed handlers); a library
 # never prints, so nothing reaches stderr unless the application configures logging
@@ -441,7 +442,7 @@ class LiveServer(_StreamServer):
                        for path, (name, kind) in _WEB_FILES.items()}
         return await serve(self._handle, self.host, self.port,
                            process_request=self._http, compression=None,
-                           max_size=2**16, close_timeout=1.0, logger=_log)
+                           max_size=2**16, close_timeout=_CLOSE_GRACE_S, logger=_log)
 
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         """Plain HTTP GETs: the page's files, 404 for anything but the WebSocket path."""
@@ -485,7 +486,7 @@ class LiveServer(_StreamServer):
     async def _shutdown(self) -> None:
         self._server.close()
         try:
-            await asyncio.wait_for(self._server.wait_closed(), _CLOSE_TIMEOUT_S / 2)
+            await asyncio.wait_for(self._server.wait_closed(), _CLOSE_GRACE_S)
         except TimeoutError:
             # a client that does not read cannot take part in the closing handshake
             for connection in list(self._connections):

@@ -100,7 +100,8 @@ def draw_frame(image: np.ndarray, record: dict, plane: GroundPlane | None = None
     detections : bool
         Also draw the frame's detections (before tracking) as thin grey boxes.
     inset : bool
-        Draw the bird's-eye inset (top right) when a track has a ground position.
+        Draw the bird's-eye inset (top right) when a track has a ground position (and the
+        image is at least 121x62 px).
     max_range_m : float
         Forward range of the inset (m).
 
@@ -137,9 +138,9 @@ def draw_frame(image: np.ndarray, record: dict, plane: GroundPlane | None = None
     tags = [_draw_track(out, track, plane, scale) for track in tracks]
     for track, on_floor in zip(tracks, tags, strict=True):
         _draw_label(out, track, on_floor, scale)
-    if inset and any(_ground_of(t) is not None for t in tracks):
-        iw = max(120, round(INSET_WIDTH_SHARE * w))
-        ih = min(iw, h - 2)
+    iw = max(120, round(INSET_WIDTH_SHARE * w))
+    ih = min(iw, h - 2)
+    if inset and ih >= 60 and iw < w and any(_ground_of(t) is not None for t in tracks):
         view, drawn = _birdseye(record, (iw, ih), max_range_m, plane)
         margin = max(1, round(6 * scale))
         x0, y0 = max(0, w - iw - margin), min(margin, h - ih)

@@ -9,7 +9,7 @@ DEMO_OUT ?= out/demo
 SHARED ?= $(if $(FROG_SHARED_DATA),$(FROG_SHARED_DATA),../shared/data)
 MODELS := frogcli/resources/models
 
-.PHONY: install demo test bench models lint clean
+.PHONY: install browser demo test bench models lint clean
 
 install: $(STAMP)
 
@@ -52,8 +52,20 @@ demo: install
 
 # two workers on two cores, one BLAS/OpenMP thread each (more threads oversubscribe the cores:
 # the k-means and the logistic fits of the tiny trainings ran 3-5x slower)
-test: install
+test: install browser
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n 2 -m "not slow"
+
+# Debian's Chromium for the live page's headless test (tests/test_live.py skips without it).
+# Installed only when missing, as root with apt-get; never fails the build.
+browser:
+	@if [ -x /usr/bin/chromium ]; then :; \
+	elif command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+		echo "== installing Debian's chromium for the live page test (tests/test_live.py)"; \
+		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+			>/dev/null; } || echo "chromium could not be installed: the browser test will be skipped"; \
+	else \
+		echo "no /usr/bin/chromium (installing it needs root and apt-get): the browser test will be skipped"; \
+	fi
 
 # Benchmarks and long trainings need the shared data ($(SHARED)); each prints ratios against a
 # peer measured in the same run (OpenCV's own functions, baselines).

@@ -135,8 +135,8 @@ def draw_frame(image: np.ndarray, record: dict, plane: GroundPlane | None = None
     tracks = sorted(record.get("tracks", []), key=lambda t: float(t["box"][1] + t["box"][3]))
     # Far people (feet higher) first, so nearer ones are drawn over them; the labels last, so
     # no box crosses a label.
-    tags = [_draw_track(out, track, plane, scale) for track in tracks]
-    for track, on_floor in zip(tracks, tags, strict=True):
+    arrows_on_floor = [_draw_track(out, track, plane, scale) for track in tracks]
+    for track, on_floor in zip(tracks, arrows_on_floor, strict=True):
         _draw_label(out, track, on_floor, scale)
     iw = max(120, round(INSET_WIDTH_SHARE * w))
     ih = min(iw, h - 2)

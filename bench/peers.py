@@ -5,8 +5,9 @@ Triggs' INRIA linear SVM, 64x128 window), ``detectMultiScale`` as OpenCV's own
 ``peopledetect`` sample runs it: winStride 8, padding 8, scale 1.05, hit threshold 0, the
 default grouping of overlapping windows (groupThreshold 2). Images are not upsampled: the
 window holds a person of 96 px, and the usual recipes run 640x480 footage as it is (some even
-shrink it); on TUD-Campus every annotated person is at least 129 px tall. ``upscale`` is there
-for footage of smaller people.
+shrink it); on TUD-Campus every annotated person is at least 129 px tall. Measured there
+(detections alone, IoU 0.5): x2 gives recall 0.51 instead of 0.50 but precision 0.68 instead
+of 0.80, at about 4x the time. ``upscale`` is there for footage of smaller people.
 
 The detector's rectangle is its 64x128 window, in which the person fills the middle 3/4 of
 the height (INRIA's 16 px margins). It becomes the person's extent (the MOT box) with the

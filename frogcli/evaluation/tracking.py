@@ -290,11 +290,12 @@ def trackeval_metrics(prepared: PreparedSequence) -> dict[str, dict[str, Any]]:
     -------
     dict
         ``{"HOTA": {...}, "CLEAR": {...}, "Identity": {...}}``, TrackEval's fields (HOTA's
-        are (19,) arrays over alpha = 0.05 ... 0.95).
+        are (19,) arrays over its ``alpha`` = 0.05 ... 0.95, included).
     """
-    hota, clear, identity = _trackeval_metric_classes()
+    hota_class, clear, identity = _trackeval_metric_classes()
     config = {"THRESHOLD": IOU_THRESHOLD, "PRINT_CONFIG": False}
-    return {"HOTA": hota().eval_sequence(prepared.data),
+    hota = hota_class()
+    return {"HOTA": {**hota.eval_sequence(prepared.data), "alpha": hota.array_labels},
             "CLEAR": clear(config).eval_sequence(prepared.data),
             "Identity": identity(config).eval_sequence(prepared.data)}
 
@@ -630,14 +631,8 @@ def evaluate_run(sequence: TrackingSequence, run: RunOutput) -> TrackingResult:
         "tracks_file": str(run.tracks.path),
         "gt_file": str(sequence.gt),
     }
-    hota = {"alpha": np.asarray(_alphas(h)), **{k: np.asarray(h[k], float)
-                                                  for k in ("HOTA", "DetA", "AssA", "LocA")}}
+    hota = {k: np.asarray(h[k], float) for k in ("alpha", "HOTA", "DetA", "AssA", "LocA")}
     return TrackingResult(summary, prepared, clear, hota, match_rows)
-
-
-def _alphas(hota_result: dict[str, Any]) -> np.ndarray:
-    # TrackEval's HOTA thresholds: np.arange(0.05, 0.99, 0.05), one per array entry.
-    return np.arange(1, len(hota_result["HOTA"]) + 1) * 0.05
 
 
 def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:

@@ -131,8 +131,10 @@ def test_hello_then_frames_and_jpegs_in_order(live: LiveServer) -> None:
                                  "info": {"mode": "mono-ground"}}
         assert recv_json(ws)["frame"] == 7
         assert ws.recv(timeout=TIMEOUT_S) == make_jpeg(7)
+        # counted when the send returns, which can be after the client has the bytes
+        wait_for(lambda: live.stats()["sent"] == 7)
         stats = live.stats()
-        assert stats["clients"] == 1 and stats["sent"] == 7 and stats["dropped"] == 0
+        assert stats["clients"] == 1 and stats["dropped"] == 0
     wait_for(lambda: live.stats()["clients"] == 0)
     assert live.stats()["sent"] == 7     # totals keep the clients that left
 

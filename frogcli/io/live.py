@@ -23,7 +23,12 @@ After the opening handshake the server sends, in this order:
 2. per frame, one text message: the frame record of ``OUT/detections.jsonl`` with
    ``"type": "frame"`` added, followed, when the frame was published with a JPEG, by exactly
    one binary message: the JPEG of the annotated left image. The two messages of a frame are
-   always consecutive; a dropped frame is dropped whole.
+   always consecutive; a dropped frame is dropped whole. A record that is not valid JSON
+   (NaN, inf) is not sent and is logged.
+
+The page reads ``info.camera``, ``info.ground.camera`` or ``info.rig.camera`` (``focal_px``,
+``cx``, ``width``) to draw the field of view, and lists the other scalar entries. A client
+that answers no ping for 20 s (every 20 s) is disconnected.
 
 Image stream protocol (:class:`ImageStreamServer`, ``--stream-images HOST:PORT``)
 --------------------------------------------------------------------------------
@@ -45,10 +50,10 @@ with the header::
      "calibration": {...} | null}
 
 The disparity is row-major uint16 little-endian holding ``round(disparity_px * 16)``, 0 where
-invalid (``inf``, NaN, negative) and clipped at 65535; with ``"encoding": "zlib"`` the bytes are
-one zlib stream of that array. ``calibration`` is the dict last given to
-:meth:`ImageStreamServer.set_calibration`, repeated in every header so that a client needs no
-state. Bytes sent by the client are read and ignored.
+invalid (``inf``, NaN, negative, below 1/32 px) and clipped at 65535; with
+``"encoding": "zlib"`` the bytes are one zlib stream of that array. ``calibration`` is the dict
+last given to :meth:`ImageStreamServer.set_calibration`, repeated in every header so that a
+client needs no state. Bytes sent by the client are read and ignored.
 """
 
 from __future__ import annotations
@@ -66,7 +71,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from importlib import resources
 from types import TracebackType
-from typing import Any
+from typing import Any, Self
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -173,17 +178,22 @@ class _StreamServer:
         thread = threading.Thread(target=self._run, args=(loop,), daemon=True,
                                   name=f"frog-{type(self).__name__}")
         thread.start()
+        listening = asyncio.run_coroutine_threadsafe(self._listen(), loop)
         try:
-            server = asyncio.run_coroutine_threadsafe(self._listen(), loop).result(
-                _START_TIMEOUT_S)
+            server = listening.result(_START_TIMEOUT_S)
         except BaseException as exc:
+            listening.cancel()
             loop.call_soon_threadsafe(loop.stop)
             thread.join(_CLOSE_TIMEOUT_S)
             if not isinstance(exc, OSError):
                 raise
             # asyncio wraps bind errors in a long message: name the errno's reason alone
-            reason = (exc.strerror if isinstance(exc, socket.gaierror) or not exc.errno
-                      else os.strerror(exc.errno))
+            if isinstance(exc, TimeoutError):
+                reason = f"no answer within {_START_TIMEOUT_S:.0f} s"
+            elif isinstance(exc, socket.gaierror) or not exc.errno:
+                reason = exc.strerror or str(exc)
+            else:
+                reason = os.strerror(exc.errno)
             fix = ("choose another host" if isinstance(exc, socket.gaierror)
                    or exc.errno == errno.EADDRNOTAVAIL else "choose another port")
             raise ConfigError(f"{where}: cannot listen ({reason}): {fix}") from None
@@ -214,7 +224,7 @@ class _StreamServer:
         loop.call_soon_threadsafe(loop.stop)
         thread.join(_CLOSE_TIMEOUT_S)
 
-    def __enter__(self) -> _StreamServer:
+    def __enter__(self) -> Self:
         self.start()
         return self
 
@@ -365,7 +375,7 @@ class _LiveFrame:
         """The message; ``""`` (and one logged error) when the record is not valid JSON."""
         if self._text is None:
             try:
-                self._text = json.dumps({"type": "frame", **self.record}, allow_nan=False)
+                self._text = json.dumps({**self.record, "type": "frame"}, allow_nan=False)
             except (TypeError, ValueError):
                 _log.error("frame record %s cannot be sent as JSON", self.record.get("frame"),
                            exc_info=True)
@@ -397,7 +407,9 @@ class LiveServer(_StreamServer):
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, queue_size: int = 8) -> None:
         super().__init__(host, port, queue_size)
         self._hello = self._hello_text(None)
-        self._pages: dict[str, tuple[bytes, str]] = {}
+        web = resources.files("frogcli") / "resources" / "web"
+        self._pages = {path: ((web / name).read_bytes(), kind)
+                       for path, (name, kind) in _WEB_FILES.items()}
         self._connections: set[ServerConnection] = set()
 
     @staticmethod
@@ -437,9 +449,6 @@ class LiveServer(_StreamServer):
         self._offer(_LiveFrame(record, jpeg))
 
     async def _listen(self) -> Server:
-        web = resources.files("frogcli") / "resources" / "web"
-        self._pages = {path: ((web / name).read_bytes(), kind)
-                       for path, (name, kind) in _WEB_FILES.items()}
         return await serve(self._handle, self.host, self.port,
                            process_request=self._http, compression=None,
                            max_size=2**16, close_timeout=_CLOSE_GRACE_S, logger=_log)

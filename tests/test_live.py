@@ -231,6 +231,10 @@ def test_http_page_and_404(live: LiveServer) -> None:
     with pytest.raises(urllib.error.HTTPError) as err:
         urllib.request.urlopen(base + "/nope", timeout=TIMEOUT_S)
     assert err.value.code == 404
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(urllib.request.Request(base + "/", method="DELETE"),
+                               timeout=TIMEOUT_S)
+    assert err.value.code == 405
 
 
 @pytest.mark.parametrize("kind", [LiveServer, ImageStreamServer])

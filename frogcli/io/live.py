@@ -11,7 +11,7 @@ WebSocket protocol (:class:`LiveServer`, ``--serve HOST:PORT``)
 One port serves both the page and the stream:
 
 * ``GET /``, ``/app.js``, ``/style.css``: the live page (plain files from
-  ``frogcli/resources/web``); any other plain HTTP path is a 404.
+  ``frogcli/resources/web``); any other plain HTTP path is a 404, another method a 405.
 * ``ws://HOST:PORT/ws``: the stream. Messages from the client are read and ignored.
 
 After the opening handshake the server sends, in this order:
@@ -456,6 +456,9 @@ class LiveServer(_StreamServer):
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         """Plain HTTP GETs: the page's files, 404 for anything but the WebSocket path."""
         path = urlsplit(request.path).path
+        # websockets >= 17 hands over other methods too (earlier versions refuse them)
+        if getattr(request, "method", "GET") != "GET":
+            return connection.respond(405, "only GET is served here\n")
         if path == WS_PATH:
             return None
         if path not in self._pages:

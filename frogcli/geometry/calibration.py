@@ -1,4 +1,4 @@
-"""Stereo calibration from chessboard corners.
+"""Stereo and single-camera calibration from chessboard corners.
 
 The camera model is chosen by cross-validation: each candidate lens model is fitted on some
 views and scored by the reprojection error of the views left out (their board pose re-estimated
@@ -6,6 +6,8 @@ with the intrinsics fixed), so a model with more coefficients wins only when it 
 views better. The chosen model is then fitted jointly on all views (both cameras' intrinsics,
 the stereo extrinsics and every board pose, by ``stereoCalibrate`` seeded with the mono
 solutions), views whose error is far above the rest are dropped and named, and the fit repeats.
+A single camera goes through the same steps (:func:`calibrate_camera`), with its pinhole camera
+(:func:`pinhole_camera`, by the rule of the rectification) instead of a rectification.
 """
 
 from __future__ import annotations
@@ -13,13 +15,15 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
-from frogcli.geometry.corners import PairCorners, parse_refinement, refine_corners
+from frogcli.geometry.camera import MonoCamera
+from frogcli.geometry.corners import PairCorners, ViewCorners, parse_refinement, refine_corners
+from frogcli.geometry.ground import GroundCamera
 from frogcli.geometry.rig import DISTORTIONS, StereoRig, rectify_points
 
 Distortion = Literal["plumb_bob", "rational", "equidistant"]
@@ -163,6 +167,22 @@ class CalibrationResult:
     skipped_models: dict[str, str] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class CameraCalibrationResult:
+    """What ``calibrate_camera`` found: the camera, and how it got there."""
+
+    camera: MonoCamera
+    fit: MonoFit
+    cv_errors: dict[str, float]
+    rejected: dict[str, float]
+    views_found: int
+    views_total: int
+    not_found: tuple[str, ...]
+    refinement: str = "detector"
+    frontal: str = ""
+    skipped_models: dict[str, str] = field(default_factory=dict)
+
+
 def board_object_points(board: tuple[int, int], square: float) -> np.ndarray:
     """Inner-corner coordinates ``(cols*rows, 3)`` float64 of a board, row-major, z = 0."""
     cols, rows = board
@@ -195,39 +215,92 @@ def stereo_residuals(fit: StereoFit, obj: np.ndarray, left: Sequence[np.ndarray]
 
 
 def calibrate_mono(distortion: str, obj: np.ndarray, points: Sequence[np.ndarray],
-                   size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, float]:
-    """Calibrate one camera; returns ``K (3, 3)``, ``D (n,)`` and the RMS error (px)."""
+                   size: tuple[int, int]
+                   ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+    """Calibrate one camera.
+
+    Returns
+    -------
+    K : (3, 3), D : (n,), rms : float (px), rvecs, tvecs : (V, 3)
+        Intrinsics, RMS error and the board pose of every view.
+    """
     if distortion == "equidistant":
         objs = [obj.reshape(1, -1, 3)] * len(points)
         imgs = [p.reshape(1, -1, 2) for p in points]
         flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
         try:
-            rms, K, D, _, _ = cv2.fisheye.calibrate(objs, imgs, size, None, None,
-                                                    flags=flags | cv2.fisheye.CALIB_CHECK_COND,
-                                                    criteria=_CRITERIA)
+            rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
+                objs, imgs, size, None, None, flags=flags | cv2.fisheye.CALIB_CHECK_COND,
+                criteria=_CRITERIA)
         except cv2.error:
             # CHECK_COND rejects ill-conditioned views by raising; without it the solver still
             # converges on reasonable data and the joint fit and rejection handle the rest.
-            rms, K, D, _, _ = cv2.fisheye.calibrate(objs, imgs, size, None, None, flags=flags,
-                                                    criteria=_CRITERIA)
-        return K, D.reshape(-1), float(rms)
+            rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(objs, imgs, size, None, None,
+                                                            flags=flags, criteria=_CRITERIA)
+        return K, D.reshape(-1), float(rms), _stack(rvecs), _stack(tvecs)
     objs32 = [obj.astype(np.float32)] * len(points)
     imgs32 = [p.astype(np.float32).reshape(-1, 1, 2) for p in points]
     K0 = cv2.initCameraMatrix2D(objs32, imgs32, size)
-    rms, K, D, _, _ = cv2.calibrateCamera(objs32, imgs32, size, K0, None,
-                                          flags=cv2.CALIB_USE_INTRINSIC_GUESS,
-                                          criteria=_CRITERIA)
+    rms, K, D, rvecs, tvecs = cv2.calibrateCamera(objs32, imgs32, size, K0, None,
+                                                  flags=cv2.CALIB_USE_INTRINSIC_GUESS,
+                                                  criteria=_CRITERIA)
     if distortion == "rational":
         # From scratch the rational model can diverge on wide-angle lenses; started from the
         # five-coefficient solution it converges.
         D8 = np.zeros(8)
         D8[:5] = D.reshape(-1)[:5]
-        rms, K, D, _, _ = cv2.calibrateCamera(objs32, imgs32, size, K, D8,
-                                              flags=cv2.CALIB_RATIONAL_MODEL
-                                              | cv2.CALIB_USE_INTRINSIC_GUESS,
-                                              criteria=_CRITERIA)
+        rms, K, D, rvecs, tvecs = cv2.calibrateCamera(objs32, imgs32, size, K, D8,
+                                                      flags=cv2.CALIB_RATIONAL_MODEL
+                                                      | cv2.CALIB_USE_INTRINSIC_GUESS,
+                                                      criteria=_CRITERIA)
     n = 8 if distortion == "rational" else 5
-    return K, D.reshape(-1)[:n], float(rms)
+    return K, D.reshape(-1)[:n], float(rms), _stack(rvecs), _stack(tvecs)
+
+
+def _stack(vectors: Sequence[np.ndarray]) -> np.ndarray:
+    return np.array([np.asarray(v, np.float64).reshape(3) for v in vectors])
+
+
+@dataclass(frozen=True)
+class MonoFit:
+    """A fit of one lens model to one camera: as :class:`StereoFit`, for a single camera."""
+
+    distortion: str
+    K: np.ndarray
+    D: np.ndarray
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    per_view_rms: np.ndarray
+    rms: float
+
+    @property
+    def model(self) -> str:
+        return DISTORTIONS[self.distortion][0]
+
+
+def fit_mono(distortion: str, obj: np.ndarray, points: Sequence[np.ndarray],
+             size: tuple[int, int]) -> MonoFit:
+    """Fit one lens model to one camera (as :func:`fit_stereo` for one camera).
+
+    Raises
+    ------
+    DataError
+        The optimiser fails (too few or degenerate views).
+    """
+    try:
+        K, D, _, rvecs, tvecs = calibrate_mono(distortion, obj, points, size)
+    except cv2.error as exc:
+        raise _fit_failed(distortion, len(points), exc) from None
+    err = np.array([np.linalg.norm(project(distortion, obj, rvecs[i], tvecs[i], K, D) - pts,
+                                   axis=1) for i, pts in enumerate(points)])
+    return MonoFit(distortion, K, D, rvecs, tvecs, np.sqrt(np.mean(err**2, axis=1)),
+                   float(np.sqrt(np.mean(err**2))))
+
+
+def _fit_failed(distortion: str, views: int, exc: cv2.error) -> DataError:
+    message = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
+    return DataError(f"the {distortion} calibration failed on {views} views ({message}): add "
+                     "views with the board tilted and in the image corners")
 
 
 def fit_stereo(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
@@ -250,17 +323,14 @@ def fit_stereo(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
         The optimiser fails (too few or degenerate views).
     """
     try:
-        K1, D1, _ = calibrate_mono(distortion, obj, left, size)
-        K2, D2, _ = calibrate_mono(distortion, obj, right, size)
+        K1, D1, *_ = calibrate_mono(distortion, obj, left, size)
+        K2, D2, *_ = calibrate_mono(distortion, obj, right, size)
         if distortion == "equidistant":
             fit = _fit_fisheye_stereo(obj, left, right, size, K1, D1, K2, D2)
         else:
             fit = _fit_pinhole_stereo(distortion, obj, left, right, size, K1, D1, K2, D2)
     except cv2.error as exc:
-        message = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
-        raise DataError(f"the {distortion} calibration failed on {len(left)} views "
-                        f"({message}): add views with the board tilted and in the image corners"
-                        ) from None
+        raise _fit_failed(distortion, len(left), exc) from None
     err_l, err_r = stereo_residuals(fit, obj, left, right)
     per_view = np.sqrt((np.mean(err_l**2, axis=1) + np.mean(err_r**2, axis=1)) / 2)
     rms = float(np.sqrt((np.sum(err_l**2) + np.sum(err_r**2)) / (err_l.size + err_r.size)))
@@ -335,7 +405,7 @@ def held_out_error(distortion: str, obj: np.ndarray, train: Sequence[np.ndarray]
     Each held-out view's board pose is re-estimated (PnP, intrinsics fixed), so the error
     measures how well the lens model predicts the image of an unseen pose.
     """
-    K, D, _ = calibrate_mono(distortion, obj, train, size)
+    K, D, *_ = calibrate_mono(distortion, obj, train, size)
     errors = []
     for pts in test:
         pose = board_pose(distortion, obj, pts, K, D)
@@ -496,47 +566,19 @@ def rectified_projections(fit: StereoFit, size: tuple[int, int], R1: np.ndarray,
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Shared rectified camera ``P1, P2, Q`` from where both images' borders land.
 
-    Border pixels of each raw image are undistorted into the rectified, normalised frame.
-    ``alpha = 0`` scales so that the box inside both borders fills the image (every rectified
-    pixel valid); ``alpha = 1`` so that the box around both borders fits (every source pixel
-    kept); values between interpolate the scale, as ``cv2.stereoRectify`` does. Rays beyond
-    ~80° off axis (fisheye) are clipped since a pinhole cannot show them.
+    Border pixels of each raw image are undistorted into the rectified, normalised frame
+    (:func:`undistorted_extent`); the box inside both cameras' borders and the box around
+    them give the camera (:func:`projection_for_extent`).
     """
-    w, h = size
-    limit = np.tan(np.deg2rad(80.0))
     inner = [-np.inf, -np.inf, np.inf, np.inf]   # x0, y0, x1, y1
     outer = [np.inf, np.inf, -np.inf, -np.inf]
     for K, D, Rr in ((fit.K1, fit.D1, R1), (fit.K2, fit.D2, R2)):
-        edges = {}
-        for name, pts in _border_points(size).items():
-            norm = rectify_points(fit.model, pts, K, D, Rr, np.eye(3))
-            # Beyond the range where the lens polynomial is invertible the undistortion fails
-            # (OpenCV marks such points with -1e6) or folds back; keep border points whose
-            # ray projects back onto them.
-            rays = np.hstack([norm, np.ones((len(norm), 1))]) @ Rr  # rectified -> camera
-            with np.errstate(all="ignore"):
-                back = project(fit.distortion, rays, np.zeros(3), np.zeros(3), K, D)
-                ok = (np.isfinite(norm).all(axis=1) & (np.abs(norm) < 1e4).all(axis=1)
-                      & (rays[:, 2] > 0) & (np.linalg.norm(back - pts, axis=1) < 0.5))
-            edges[name] = np.clip(norm[ok], -limit, limit)
-        if any(len(e) == 0 for e in edges.values()):
-            raise DataError("the lens model cannot be inverted along a whole image border: "
-                            "add views with the board near the image edges")
-        inner = [max(inner[0], edges["left"][:, 0].max()), max(inner[1], edges["top"][:, 1].max()),
-                 min(inner[2], edges["right"][:, 0].min()),
-                 min(inner[3], edges["bottom"][:, 1].min())]
-        every = np.vstack(list(edges.values()))
-        outer = [min(outer[0], every[:, 0].min()), min(outer[1], every[:, 1].min()),
-                 max(outer[2], every[:, 0].max()), max(outer[3], every[:, 1].max())]
-    if inner[2] <= inner[0] or inner[3] <= inner[1]:
-        inner = outer
-    s_in = max((w - 1) / (inner[2] - inner[0]), (h - 1) / (inner[3] - inner[1]))
-    s_out = min((w - 1) / (outer[2] - outer[0]), (h - 1) / (outer[3] - outer[1]))
-    a = float(np.clip(alpha, 0.0, 1.0)) if alpha >= 0 else 0.0
-    f = s_in * (1 - a) + s_out * a
-    centre = np.array([(inner[0] + inner[2]) / 2, (inner[1] + inner[3]) / 2]) * (1 - a) + \
-        np.array([(outer[0] + outer[2]) / 2, (outer[1] + outer[3]) / 2]) * a
-    cx, cy = (w - 1) / 2 - f * centre[0], (h - 1) / 2 - f * centre[1]
+        cam_inner, cam_outer = undistorted_extent(fit.distortion, K, D, Rr, size)
+        inner = [max(inner[0], cam_inner[0]), max(inner[1], cam_inner[1]),
+                 min(inner[2], cam_inner[2]), min(inner[3], cam_inner[3])]
+        outer = [min(outer[0], cam_outer[0]), min(outer[1], cam_outer[1]),
+                 max(outer[2], cam_outer[2]), max(outer[3], cam_outer[3])]
+    f, cx, cy = projection_for_extent(inner, outer, size, alpha)
     P1 = np.array([[f, 0, cx, 0], [0, f, cy, 0], [0, 0, 1, 0]], dtype=np.float64)
     # After rectification the baseline lies along x: T_rect = R2 @ T (for the right camera).
     tx = float((R2 @ fit.T.reshape(3))[0])
@@ -545,6 +587,91 @@ def rectified_projections(fit: StereoFit, size: tuple[int, int], R1: np.ndarray,
     Q = np.array([[1, 0, 0, -cx], [0, 1, 0, -cy], [0, 0, 0, f], [0, 0, -1 / tx, 0]],
                  dtype=np.float64)
     return P1, P2, Q
+
+
+def undistorted_extent(distortion: str, K: np.ndarray, D: np.ndarray, Rr: np.ndarray,
+                       size: tuple[int, int]) -> tuple[list[float], list[float]]:
+    """Where the border of a raw image lands after exact undistortion and rotation ``Rr``.
+
+    Returns
+    -------
+    inner, outer : [x0, y0, x1, y1]
+        In normalised coordinates: the box inside the undistorted border and the box around
+        it. Rays beyond ~80° off axis (fisheye) are clipped since a pinhole cannot show them.
+
+    Raises
+    ------
+    DataError
+        The lens model cannot be inverted along a whole border.
+    """
+    model = DISTORTIONS[distortion][0]
+    limit = np.tan(np.deg2rad(80.0))
+    edges = {}
+    for name, pts in _border_points(size).items():
+        norm = rectify_points(model, pts, K, D, Rr, np.eye(3))
+        # Beyond the range where the lens polynomial is invertible the undistortion fails
+        # (OpenCV marks such points with -1e6) or folds back; keep border points whose
+        # ray projects back onto them.
+        rays = np.hstack([norm, np.ones((len(norm), 1))]) @ Rr  # rectified -> camera
+        with np.errstate(all="ignore"):
+            back = project(distortion, rays, np.zeros(3), np.zeros(3), K, D)
+            ok = (np.isfinite(norm).all(axis=1) & (np.abs(norm) < 1e4).all(axis=1)
+                  & (rays[:, 2] > 0) & (np.linalg.norm(back - pts, axis=1) < 0.5))
+        edges[name] = np.clip(norm[ok], -limit, limit)
+    if any(len(e) == 0 for e in edges.values()):
+        raise DataError("the lens model cannot be inverted along a whole image border: "
+                        "add views with the board near the image edges")
+    inner = [edges["left"][:, 0].max(), edges["top"][:, 1].max(),
+             edges["right"][:, 0].min(), edges["bottom"][:, 1].min()]
+    every = np.vstack(list(edges.values()))
+    outer = [every[:, 0].min(), every[:, 1].min(), every[:, 0].max(), every[:, 1].max()]
+    return [float(x) for x in inner], [float(x) for x in outer]
+
+
+def projection_for_extent(inner: Sequence[float], outer: Sequence[float],
+                          size: tuple[int, int], alpha: float) -> tuple[float, float, float]:
+    """Focal length and principal point ``(f, cx, cy)`` (px) of an ideal camera of ``size``.
+
+    ``alpha = 0`` scales so that the ``inner`` box fills the image (every pixel valid);
+    ``alpha = 1`` so that the ``outer`` box fits (every source pixel kept); values between
+    interpolate the scale, as ``cv2.stereoRectify`` does.
+    """
+    w, h = size
+    if inner[2] <= inner[0] or inner[3] <= inner[1]:
+        inner = outer
+    s_in = max((w - 1) / (inner[2] - inner[0]), (h - 1) / (inner[3] - inner[1]))
+    s_out = min((w - 1) / (outer[2] - outer[0]), (h - 1) / (outer[3] - outer[1]))
+    a = float(np.clip(alpha, 0.0, 1.0)) if alpha >= 0 else 0.0
+    f = s_in * (1 - a) + s_out * a
+    centre = np.array([(inner[0] + inner[2]) / 2, (inner[1] + inner[3]) / 2]) * (1 - a) + \
+        np.array([(outer[0] + outer[2]) / 2, (outer[1] + outer[3]) / 2]) * a
+    return float(f), float((w - 1) / 2 - f * centre[0]), float((h - 1) / 2 - f * centre[1])
+
+
+def pinhole_camera(distortion: str, K: np.ndarray, D: np.ndarray, size: tuple[int, int],
+                   alpha: float = 0.0) -> GroundCamera:
+    """The ideal pinhole camera a single camera's images are undistorted to.
+
+    Chosen by the rule of the stereo rectification (:func:`rectified_projections`) with no
+    rotation: square pixels, the raw image's size, and at ``alpha = 0`` every pinhole pixel
+    sees the raw image (no black border for a detector to find edges in). OpenCV's
+    ``getOptimalNewCameraMatrix`` is not used: it undistorts the border with five iterations
+    and has collapsed or exploded the focal length of strong lenses here (see
+    :func:`rectify`).
+
+    Raises
+    ------
+    DataError
+        The lens cannot be inverted along a border, or the focal length is implausible.
+    """
+    f, cx, cy = projection_for_extent(*undistorted_extent(distortion, K, D, np.eye(3), size),
+                                      size, alpha)
+    P = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]])
+    if is_degenerate_projection(P, K):
+        raise DataError(f"the pinhole focal length {f:.4g} px is implausible for a camera of "
+                        f"{K[0, 0]:.4g} px: add views covering the whole image, or try "
+                        "--alpha 0.5")
+    return GroundCamera(f, cx, cy, 0.0, int(size[0]), int(size[1]))
 
 
 def valid_roi(fit: StereoFit, size: tuple[int, int], rect: tuple[np.ndarray, ...],
@@ -624,60 +751,20 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
     size = usable[0].size
     obj = board_object_points(board, square)
     names = [c.name for c in usable]
-    candidates = [MODEL_NAMES[m] for m in config.model.candidates]
-
-    def report(stage: str, done: int, total: int) -> None:
-        if progress is not None:
-            progress(stage, done, total)
-
-    # 1. Which corners: the detector's, cornerSubPix or the saddle fit with some window and
-    #    blur. All are compared under the same lens models (same degrees of freedom), so the
-    #    lowest reprojection error means the corners closest to where a lens put them.
-    refinements = list(config.corners.refinements)
-    by_refinement = {r: _refined(usable, board, r) for r in refinements}
-    jobs = [(r, m) for r in refinements for m in candidates]
-    fitted: dict[tuple[str, str], float] = {}
-
-    def mono_score(job: tuple[str, str]) -> float:
-        return _mono_rms_pair(job[1], obj, *by_refinement[job[0]], size)
-
-    stage = "refining corners"
-    with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
-        for i, (job, value) in enumerate(zip(jobs, pool.map(mono_score, jobs), strict=True)):
-            fitted[job] = value
-            report(stage, i + 1, len(jobs))
-    refinement = min(refinements, key=lambda r: min(fitted[(r, m)] for m in candidates))
-    left, right = by_refinement[refinement]
-
-    # 2. Which lens model: cross-validated over views, so extra coefficients must earn
-    #    their place by predicting views they were not fitted to.
-    cv_errors: dict[str, float] = {}
-    if len(candidates) > 1:
-        def held_out(model: str) -> float:
-            return cross_validate(model, obj, (left, right), size, config.model.cv_folds)
-
-        stage = "choosing the lens model"
-        with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
-            for i, (model, value) in enumerate(zip(candidates, pool.map(held_out, candidates),
-                                                   strict=True)):
-                cv_errors[model] = value
-                report(stage, i + 1, len(candidates))
-    ranking = (rank_models(cv_errors, config.model.simpler_tolerance) if cv_errors
-               else candidates)
-    skipped: dict[str, str] = {}
+    report = _reporter(progress)
+    images = ([c.left_image for c in usable], [c.right_image for c in usable])
+    refinement, (left, right) = choose_corners(
+        images, ([c.left for c in usable], [c.right for c in usable]), board, obj, size,
+        config, report)
+    cv_errors, ranking = choose_lens_model(obj, (left, right), size, config, report)
     total = config.reject.rounds + 2
-    for chosen in ranking:
-        try:
-            fit, keep, rejected, left, right, frontal, rectification = _fit_model(
-                chosen, usable, obj, board, square, left, right, names, size, config,
-                lambda done: report("fitting", done, total))
-            break
-        except DataError as exc:
-            # A lens model that cannot be inverted over the image, or rectifies to nonsense,
-            # does not describe this camera: fall back to the next best one.
-            if chosen == ranking[-1]:
-                raise
-            skipped[chosen] = str(exc)
+
+    def attempt(chosen: str) -> tuple:
+        return _fit_stereo_model(chosen, images, obj, board, square, left, right, names, size,
+                                 config, lambda done: report("fitting", done, total))
+
+    (fit, keep, rejected, left, right, frontal, rectification), skipped = _first_fitting(
+        ranking, attempt)
     report("fitting", total, total)
     R1, R2, P1, P2, Q, roi1, roi2 = rectification
     E, F = essential_fundamental(fit)
@@ -700,94 +787,265 @@ def calibrate_stereo(corners: Sequence[PairCorners], board: tuple[int, int], squ
                              skipped_models=skipped)
 
 
-def _fit_model(chosen: str, usable: Sequence[PairCorners], obj: np.ndarray,
-               board: tuple[int, int], square: float, left: list[np.ndarray],
-               right: list[np.ndarray], names: Sequence[str], size: tuple[int, int],
-               config: CalibrateConfig, progress: Callable[[int], None]) -> tuple:
+def calibrate_camera(corners: Sequence[ViewCorners], board: tuple[int, int], square: float,
+                     config: CalibrateConfig,
+                     progress: Callable[[str, int, int], None] | None = None
+                     ) -> CameraCalibrationResult:
+    """Calibrate a single camera from detected corners.
+
+    The steps of :func:`calibrate_stereo` for one camera (corner refinement and lens model
+    chosen from the data, views far above the rest dropped, fronto-parallel corners when they
+    lower the error); instead of the rectification, the pinhole camera of
+    :func:`pinhole_camera` at ``config.rectify.alpha``.
+
+    Parameters
+    ----------
+    corners : sequence of ViewCorners
+        Detection results of every image (images without the board are skipped), the grey
+        images attached.
+    board : (int, int)
+        Inner corners ``(cols, rows)``.
+    square : float
+        Side of a square (m).
+    config : CalibrateConfig
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Raises
+    ------
+    DataError
+        Fewer than three usable images, or the optimiser fails.
+    """
+    usable = [c for c in corners if c.ok]
+    if len(usable) < 3:
+        raise DataError(f"the {board[0]}x{board[1]} board was found in only {len(usable)} of "
+                        f"{len(corners)} images; at least 3 are needed: check --board (inner "
+                        "corners) and add images")
+    size = usable[0].size
+    obj = board_object_points(board, square)
+    names = [c.name for c in usable]
+    report = _reporter(progress)
+    images = ([c.image for c in usable],)
+    refinement, (points,) = choose_corners(images, ([c.points for c in usable],), board, obj,
+                                           size, config, report)
+    cv_errors, ranking = choose_lens_model(obj, (points,), size, config, report)
+    total = config.reject.rounds + 2
+
+    def attempt(chosen: str) -> tuple:
+        def fit_views(kept: np.ndarray) -> MonoFit:
+            return fit_mono(chosen, obj, [points[i] for i in kept], size)
+
+        fit, keep, rejected = _fit_rejecting(fit_views, names, config.reject,
+                                             lambda done: report("fitting", done, total))
+        kept = np.flatnonzero(keep)
+        poses = ([(fit.K, fit.D, fit.rvecs[j], fit.tvecs[j]) for j in range(len(kept))],)
+        fit, _, frontal = _try_frontal(
+            fit, chosen, images, (points,), kept, poses, obj, board, square, size,
+            config.corners, lambda views: fit_mono(chosen, obj, views[0], size))
+        pinhole = pinhole_camera(chosen, fit.K, fit.D, size, config.rectify.alpha)
+        return fit, keep, rejected, frontal, pinhole
+
+    (fit, keep, rejected, frontal, pinhole), skipped = _first_fitting(ranking, attempt)
+    report("fitting", total, total)
+    camera = MonoCamera(model=fit.model, distortion=fit.distortion, K=fit.K, D=fit.D,
+                        image_size=size, pinhole=pinhole, alpha=config.rectify.alpha,
+                        rms=fit.rms, per_view_rms=fit.per_view_rms,
+                        views_used=tuple(n for n, k in zip(names, keep, strict=True) if k),
+                        views_rejected=tuple(rejected), board=board, square_size=square,
+                        corner_refinement=refinement)
+    return CameraCalibrationResult(camera=camera, fit=fit, cv_errors=cv_errors,
+                                   rejected=rejected, views_found=len(usable),
+                                   views_total=len(corners),
+                                   not_found=tuple(c.name for c in corners if not c.ok),
+                                   refinement=refinement, frontal=frontal,
+                                   skipped_models=skipped)
+
+
+def _reporter(progress: Callable[[str, int, int], None] | None
+              ) -> Callable[[str, int, int], None]:
+    def report(stage: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    return report
+
+
+def choose_corners(images: Sequence[Sequence[np.ndarray]],
+                   corners: Sequence[Sequence[np.ndarray]], board: tuple[int, int],
+                   obj: np.ndarray, size: tuple[int, int], config: CalibrateConfig,
+                   report: Callable[[str, int, int], None]
+                   ) -> tuple[str, list[list[np.ndarray]]]:
+    """The corner refinement the lens models fit best, and every camera's refined corners.
+
+    All refinements are compared under the same lens models (same degrees of freedom), so the
+    lowest reprojection error means the corners closest to where a lens put them.
+
+    Parameters
+    ----------
+    images, corners : one sequence per camera
+        Grey images and detected ``(N, 2)`` corners of every view.
+    """
+    refinements = list(config.corners.refinements)
+    candidates = [MODEL_NAMES[m] for m in config.model.candidates]
+    by_refinement = {r: [[refine_corners(image, pts, board, r)
+                          for image, pts in zip(cam_images, cam_corners, strict=True)]
+                         for cam_images, cam_corners in zip(images, corners, strict=True)]
+                     for r in refinements}
+    jobs = [(r, m) for r in refinements for m in candidates]
+    fitted: dict[tuple[str, str], float] = {}
+
+    def score(job: tuple[str, str]) -> float:
+        return _mono_rms(job[1], obj, by_refinement[job[0]], size)
+
+    with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
+        for i, (job, value) in enumerate(zip(jobs, pool.map(score, jobs), strict=True)):
+            fitted[job] = value
+            report("refining corners", i + 1, len(jobs))
+    refinement = min(refinements, key=lambda r: min(fitted[(r, m)] for m in candidates))
+    return refinement, by_refinement[refinement]
+
+
+def choose_lens_model(obj: np.ndarray, views: Sequence[Sequence[np.ndarray]],
+                      size: tuple[int, int], config: CalibrateConfig,
+                      report: Callable[[str, int, int], None]
+                      ) -> tuple[dict[str, float], list[str]]:
+    """Held-out errors of the candidate lens models and their ranking, best first.
+
+    Cross-validated over views, so extra coefficients must earn their place by predicting
+    views they were not fitted to; a single candidate is not cross-validated.
+    """
+    candidates = [MODEL_NAMES[m] for m in config.model.candidates]
+    if len(candidates) == 1:
+        return {}, candidates
+    cv_errors: dict[str, float] = {}
+
+    def held_out(model: str) -> float:
+        return cross_validate(model, obj, views, size, config.model.cv_folds)
+
+    with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
+        for i, (model, value) in enumerate(zip(candidates, pool.map(held_out, candidates),
+                                               strict=True)):
+            cv_errors[model] = value
+            report("choosing the lens model", i + 1, len(candidates))
+    return cv_errors, rank_models(cv_errors, config.model.simpler_tolerance)
+
+
+def _first_fitting(ranking: Sequence[str], attempt: Callable[[str], tuple]
+                   ) -> tuple[tuple, dict[str, str]]:
+    """``attempt(model)`` for the models in ranking order until one does not raise."""
+    skipped: dict[str, str] = {}
+    for chosen in ranking:
+        try:
+            return attempt(chosen), skipped
+        except DataError as exc:
+            # A lens model that cannot be inverted over the image, or rectifies to nonsense,
+            # does not describe this camera: fall back to the next best one.
+            if chosen == ranking[-1]:
+                raise
+            skipped[chosen] = str(exc)
+    raise AssertionError("no lens model to fit")
+
+
+def _fit_stereo_model(chosen: str, images: tuple[list[np.ndarray], list[np.ndarray]],
+                      obj: np.ndarray, board: tuple[int, int], square: float,
+                      left: list[np.ndarray], right: list[np.ndarray], names: Sequence[str],
+                      size: tuple[int, int], config: CalibrateConfig,
+                      progress: Callable[[int], None]) -> tuple:
     """Fit one lens model with view rejection, try fronto-parallel corners, rectify.
 
     Returns ``(fit, keep, rejected, left, right, frontal, rectification)``.
     """
-    fit, keep, rejected = _fit_rejecting(chosen, obj, left, right, names, size, config.reject,
-                                         progress)
-    # Fronto-parallel re-localisation through the fitted cameras; the variant whose corners
-    # both cameras fit best is tried, and kept if the stereo error drops.
-    frontal = ""
-    if config.corners.frontal_refinement and config.corners.frontal_refinements:
-        kept = np.flatnonzero(keep)
-        variants = list(config.corners.frontal_refinements)
+    def fit_views(kept: np.ndarray) -> StereoFit:
+        return fit_stereo(chosen, obj, [left[i] for i in kept], [right[i] for i in kept], size)
 
-        def frontal_variant(variant: str) -> tuple[float, list[np.ndarray], list[np.ndarray]]:
-            new_left, new_right = _frontal_views(usable, kept, fit, chosen, obj, board, square,
-                                                 left, right, config.corners, variant)
-            score = _mono_rms_pair(chosen, obj, [new_left[i] for i in kept],
-                                   [new_right[i] for i in kept], size)
-            return score, new_left, new_right
-
-        with ThreadPoolExecutor(max_workers=max(1, config.corners.workers)) as pool:
-            tried = dict(zip(variants, pool.map(frontal_variant, variants), strict=True))
-        best = min(tried, key=lambda v: tried[v][0])
-        _, new_left, new_right = tried[best]
-        refit = fit_stereo(chosen, obj, [new_left[i] for i in kept],
-                           [new_right[i] for i in kept], size)
-        if refit.rms < fit.rms:
-            fit, left, right, frontal = refit, new_left, new_right, best
+    fit, keep, rejected = _fit_rejecting(fit_views, names, config.reject, progress)
+    kept = np.flatnonzero(keep)
+    poses = ([(fit.K1, fit.D1, fit.rvecs[j], fit.tvecs[j]) for j in range(len(kept))],
+             [(fit.K2, fit.D2, *right_pose(fit, j)) for j in range(len(kept))])
+    fit, (left, right), frontal = _try_frontal(
+        fit, chosen, images, (left, right), kept, poses, obj, board, square, size,
+        config.corners, lambda views: fit_stereo(chosen, obj, views[0], views[1], size))
     rectification = rectify(fit, size, config.rectify.alpha)
     return fit, keep, rejected, left, right, frontal, rectification
 
 
-def _mono_rms_pair(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
-                   right: Sequence[np.ndarray], size: tuple[int, int]) -> float:
-    """Combined mono reprojection error of both cameras (``inf`` when a fit fails): how well
+def _mono_rms(distortion: str, obj: np.ndarray, views: Sequence[Sequence[np.ndarray]],
+              size: tuple[int, int]) -> float:
+    """Combined mono reprojection error of every camera (``inf`` when a fit fails): how well
     one lens model explains a set of corners, to compare corner sets under equal freedom."""
     try:
-        return float(np.hypot(calibrate_mono(distortion, obj, left, size)[2],
-                              calibrate_mono(distortion, obj, right, size)[2]))
+        return float(np.linalg.norm([calibrate_mono(distortion, obj, points, size)[2]
+                                     for points in views]))
     except cv2.error:
         return float("inf")
 
 
-def _refined(usable: Sequence[PairCorners], board: tuple[int, int], spec: str
-             ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Left and right corners of every pair, refined by one ``spec``."""
-    return ([refine_corners(c.left_image, c.left, board, spec) for c in usable],
-            [refine_corners(c.right_image, c.right, board, spec) for c in usable])
+def _try_frontal(fit: StereoFit | MonoFit, distortion: str,
+                 images: Sequence[Sequence[np.ndarray]], views: Sequence[list[np.ndarray]],
+                 kept: np.ndarray, poses: Sequence[Sequence[tuple]], obj: np.ndarray,
+                 board: tuple[int, int], square: float, size: tuple[int, int],
+                 config: CornerConfig, refit: Callable[[list[list[np.ndarray]]], Any]
+                 ) -> tuple[Any, Sequence[list[np.ndarray]], str]:
+    """Fronto-parallel re-localisation through the fitted cameras.
+
+    The variant whose corners every camera fits best is refitted (``refit`` of the kept views
+    of each camera) and kept if the error drops. ``poses`` holds, per camera, ``(K, D, rvec,
+    tvec)`` of each kept view. Returns ``(fit, views, variant)``, ``variant`` empty when the
+    corners stay as they were.
+    """
+    if not (config.frontal_refinement and config.frontal_refinements):
+        return fit, views, ""
+
+    def kept_views(all_views: Sequence[list[np.ndarray]]) -> list[list[np.ndarray]]:
+        return [[v[i] for i in kept] for v in all_views]
+
+    def variant(spec: str) -> tuple[float, list[list[np.ndarray]]]:
+        new = _frontal_views(images, views, kept, poses, distortion, obj, board, square,
+                             config, spec)
+        return _mono_rms(distortion, obj, kept_views(new), size), new
+
+    variants = list(config.frontal_refinements)
+    with ThreadPoolExecutor(max_workers=max(1, config.workers)) as pool:
+        tried = dict(zip(variants, pool.map(variant, variants), strict=True))
+    best = min(tried, key=lambda v: tried[v][0])
+    new = tried[best][1]
+    refitted = refit(kept_views(new))
+    if refitted.rms < fit.rms:
+        return refitted, new, best
+    return fit, views, ""
 
 
-def _frontal_views(usable: Sequence[PairCorners], kept: np.ndarray, fit: StereoFit,
-                   distortion: str, obj: np.ndarray, board: tuple[int, int], square: float,
-                   left: Sequence[np.ndarray], right: Sequence[np.ndarray],
-                   config: CornerConfig, spec: str
-                   ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Corners of the kept views re-located fronto-parallel (others unchanged)."""
-    new_left, new_right = list(left), list(right)
+def _frontal_views(images: Sequence[Sequence[np.ndarray]], views: Sequence[list[np.ndarray]],
+                   kept: np.ndarray, poses: Sequence[Sequence[tuple]], distortion: str,
+                   obj: np.ndarray, board: tuple[int, int], square: float,
+                   config: CornerConfig, spec: str) -> list[list[np.ndarray]]:
+    """Corners of the kept views re-located fronto-parallel in every camera (a view keeps
+    its corners in all cameras when one fails; other views unchanged)."""
+    new = [list(v) for v in views]
     for j, i in enumerate(kept):
-        c = usable[i]
-        pl = frontal_refine(c.left_image, distortion, obj, board, square, fit.K1, fit.D1,
-                            fit.rvecs[j], fit.tvecs[j], config.frontal_px_per_square, spec)
-        pr = frontal_refine(c.right_image, distortion, obj, board, square, fit.K2, fit.D2,
-                            *right_pose(fit, j), config.frontal_px_per_square, spec)
-        if pl is not None and pr is not None:
-            new_left[i], new_right[i] = pl, pr
-    return new_left, new_right
+        found = [frontal_refine(images[c][i], distortion, obj, board, square, *poses[c][j],
+                                config.frontal_px_per_square, spec) for c in range(len(views))]
+        if all(p is not None for p in found):
+            for c, p in enumerate(found):
+                new[c][i] = p
+    return new
 
 
-def _fit_rejecting(distortion: str, obj: np.ndarray, left: Sequence[np.ndarray],
-                   right: Sequence[np.ndarray], names: Sequence[str], size: tuple[int, int],
+def _fit_rejecting(fit_views: Callable[[np.ndarray], Any], names: Sequence[str],
                    config: RejectConfig, progress: Callable[[int], None]
-                   ) -> tuple[StereoFit, np.ndarray, dict[str, float]]:
-    """Fit, drop views far above the rest, refit; returns the fit, kept mask and dropped."""
-    keep = np.ones(len(left), dtype=bool)
+                   ) -> tuple[Any, np.ndarray, dict[str, float]]:
+    """Fit (``fit_views(kept indices)``, a fit with ``per_view_rms``), drop views far above
+    the rest, refit; returns the fit, the kept mask and the dropped views' RMS by name."""
+    keep = np.ones(len(names), dtype=bool)
     rejected: dict[str, float] = {}
     for round_ in range(config.rounds + 1):
         progress(round_)
         kept = np.flatnonzero(keep)
-        fit = fit_stereo(distortion, obj, [left[i] for i in kept], [right[i] for i in kept],
-                         size)
+        fit = fit_views(kept)
         if round_ == config.rounds:
             break
         budget = replace(config, max_fraction=max(0.0, config.max_fraction
-                                                  - len(rejected) / len(left)))
+                                                  - len(rejected) / len(names)))
         drop = reject_views(fit.per_view_rms, budget)
         if not drop.any():
             break

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -57,6 +58,35 @@ class PairCorners:
     @property
     def ok(self) -> bool:
         return self.left is not None and self.right is not None
+
+
+@dataclass(frozen=True)
+class ViewCorners:
+    """Corners of one image of a single camera.
+
+    Attributes
+    ----------
+    name : str
+        The image's name (file name).
+    points : (N, 2) float64 or None
+        Corner ``(x, y)`` pixels, ``None`` where the board was not found.
+    detector : str
+        ``"sb"`` or ``"classic"`` (``""`` when not found).
+    size : (int, int)
+        ``(width, height)`` of the image.
+    image : (H, W) uint8 or None
+        The grey image, kept for sub-pixel refinement of the corners.
+    """
+
+    name: str
+    points: np.ndarray | None
+    detector: str
+    size: tuple[int, int]
+    image: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.points is not None
 
 
 def detect_board(gray: np.ndarray, board: tuple[int, int], use_sb: bool = True,
@@ -245,6 +275,21 @@ def detect_pair(pair: StereoPair, board: tuple[int, int], use_sb: bool = True,
                        left if ok else None, right if ok else None)
 
 
+def detect_view(path: Path, board: tuple[int, int], use_sb: bool = True,
+                fallback: bool = True) -> ViewCorners:
+    """Detect the board in one image of a single camera.
+
+    Raises
+    ------
+    DataError
+        The image cannot be read.
+    """
+    gray = read_image(path, gray=True)
+    points, detector = detect_board(gray, board, use_sb, fallback)
+    return ViewCorners(Path(path).name, points, detector, (gray.shape[1], gray.shape[0]),
+                       gray if points is not None else None)
+
+
 def detect_pairs(pairs: Sequence[StereoPair], board: tuple[int, int], use_sb: bool = True,
                  fallback: bool = True, workers: int = 2,
                  progress: Callable[[int, int], None] | None = None) -> list[PairCorners]:
@@ -253,18 +298,32 @@ def detect_pairs(pairs: Sequence[StereoPair], board: tuple[int, int], use_sb: bo
     Returns the results in the order of ``pairs``; raises :class:`DataError` when images of
     different pairs differ in size.
     """
-    results: list[PairCorners] = []
+    return _detect_all(detect_pair, pairs, board, use_sb, fallback, workers, progress, "pairs")
+
+
+def detect_views(paths: Sequence[Path], board: tuple[int, int], use_sb: bool = True,
+                 fallback: bool = True, workers: int = 2,
+                 progress: Callable[[int, int], None] | None = None) -> list[ViewCorners]:
+    """Detect corners in the images of one camera, as :func:`detect_pairs` does for pairs."""
+    return _detect_all(detect_view, paths, board, use_sb, fallback, workers, progress,
+                       "images")
+
+
+def _detect_all(detect: Callable, items: Sequence, board: tuple[int, int], use_sb: bool,
+                fallback: bool, workers: int, progress: Callable[[int, int], None] | None,
+                what: str) -> list:
+    results = []
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(detect_pair, p, board, use_sb, fallback) for p in pairs]
+        futures = [pool.submit(detect, item, board, use_sb, fallback) for item in items]
         for i, future in enumerate(futures):
             results.append(future.result())
             if progress is not None:
-                progress(i + 1, len(pairs))
+                progress(i + 1, len(items))
     sizes = {r.size for r in results}
     if len(sizes) > 1:
         first = results[0]
         other = next(r for r in results if r.size != first.size)
-        raise DataError(f"pairs differ in image size: {first.name} is {first.size[0]}x"
+        raise DataError(f"{what} differ in image size: {first.name} is {first.size[0]}x"
                         f"{first.size[1]} but {other.name} is {other.size[0]}x{other.size[1]}: "
                         "calibrate one camera resolution at a time")
     return results

@@ -1,0 +1,198 @@
+"""Depth support of ROIs: the share of a person box whose disparity fits the ROI's depth.
+
+Per depth level ``Z_k`` a binary image marks the pixels whose disparity lies within the
+level's tolerance of ``f B / Z_k``; its integral image gives any box's count in four
+look-ups, so tens of thousands of ROIs are checked in a millisecond. The maps are made at a
+reduced resolution (``downscale``): support is a share, and a person box is tens of pixels
+even there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from frogcli.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SupportConfig:
+    """Depth support (``configs/run.yaml``, section ``support``).
+
+    Attributes
+    ----------
+    min_share : float
+        Keep ROIs with at least this share of supported pixels in their box.
+    tolerance_px : float
+        Disparity tolerance (full-resolution px) at every depth: the matcher's noise.
+    body_depth_m : float
+        Depth tolerance (m) around the foot depth: a body's front, back and a pitched
+        camera's view of the head lie this much nearer or farther than the feet.
+    downscale : int
+        The support maps are made at 1/downscale of the disparity's resolution.
+    inner_width : float
+        Share of the person box's width (centred) that is checked: a person fills the
+        middle of the box, the box's sides are mostly background.
+    """
+
+    min_share: float = 0.3
+    tolerance_px: float = 1.0
+    body_depth_m: float = 0.35
+    downscale: int = 4
+    inner_width: float = 0.6
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.min_share <= 1:
+            raise ConfigError(f"support.min_share {self.min_share}: expected 0..1")
+        if self.downscale < 1:
+            raise ConfigError(f"support.downscale {self.downscale}: must be at least 1")
+        if not 0 < self.inner_width <= 1:
+            raise ConfigError(f"support.inner_width {self.inner_width}: expected 0..1")
+
+
+def disparity_bounds(depths_m: np.ndarray, focal_px: float, baseline_m: float,
+                     config: SupportConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` disparity (px) accepted at each depth level ``(K,)``."""
+    depths = np.asarray(depths_m, np.float64)
+    fb = focal_px * baseline_m
+    near = np.maximum(depths - config.body_depth_m, 1e-3)
+    far = depths + config.body_depth_m
+    return fb / far - config.tolerance_px, fb / near + config.tolerance_px
+
+
+def support_integrals(disparity: np.ndarray, low: np.ndarray, high: np.ndarray,
+                      downscale: int) -> np.ndarray:
+    """Integral images of the per-level support maps.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+        px, non-finite where invalid.
+    low, high : (K,) float
+        Accepted disparity range of each level (px).
+    downscale : int
+        Subsampling step of the maps.
+
+    Returns
+    -------
+    (K, H' + 1, W' + 1) int32
+        ``I[k, y, x]`` = supported pixels of level ``k`` above and left of ``(x, y)`` in
+        the subsampled map (``H' = ceil(H / downscale)``).
+    """
+    small = np.asarray(disparity, np.float32)[::downscale, ::downscale]
+    small = np.where(np.isfinite(small), small, -1e9).astype(np.float32)
+    out = np.empty((len(low), small.shape[0] + 1, small.shape[1] + 1), np.int32)
+    for k, (lo, hi) in enumerate(zip(low, high, strict=True)):
+        mask = ((small >= lo) & (small <= hi)).astype(np.uint8)
+        out[k] = cv2.integral(mask, sdepth=cv2.CV_32S)
+    return out
+
+
+def box_shares(integrals: np.ndarray, levels: np.ndarray, boxes: np.ndarray,
+               downscale: int, inner_width: float = 1.0) -> np.ndarray:
+    """Supported share of each box in its level's map.
+
+    Parameters
+    ----------
+    integrals : (K, H' + 1, W' + 1) int
+        From :func:`support_integrals`.
+    levels : (N,) int
+        Depth level of each box.
+    boxes : (N, 4) float
+        ``[x, y, w, h]`` in full-resolution px (clipped to the image here).
+    downscale : int
+    inner_width : float
+        Share of each box's width (centred) that counts.
+
+    Returns
+    -------
+    (N,) float
+        Supported pixels / pixels of the clipped box (0 for a box outside the image).
+    """
+    boxes = np.asarray(boxes, np.float64)
+    _, hh, ww = integrals.shape
+    cx = boxes[:, 0] + boxes[:, 2] / 2
+    half = boxes[:, 2] * inner_width / 2
+    x0 = np.clip(np.round((cx - half) / downscale), 0, ww - 1).astype(np.int64)
+    x1 = np.clip(np.round((cx + half) / downscale), 0, ww - 1).astype(np.int64)
+    y0 = np.clip(np.round(boxes[:, 1] / downscale), 0, hh - 1).astype(np.int64)
+    y1 = np.clip(np.round((boxes[:, 1] + boxes[:, 3]) / downscale), 0, hh - 1).astype(np.int64)
+    lv = np.asarray(levels, np.int64)
+    count = (integrals[lv, y1, x1] - integrals[lv, y0, x1] - integrals[lv, y1, x0]
+             + integrals[lv, y0, x0]).astype(np.float64)
+    area = ((x1 - x0) * (y1 - y0)).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(area > 0, count / np.maximum(area, 1), 0.0)
+
+
+@dataclass(frozen=True)
+class VerifyConfig:
+    """Stereo check of a detection's extent (``configs/run.yaml``, section ``verify``).
+
+    A person is an object of person height standing at its depth: the top of its box (the
+    head) has pixels at that depth, and the band just above the head has few (something
+    at the same depth there is taller than a person: a pole, a column, a wall). Both are
+    measured in the central column of the box (``inner_width`` of its width), in the
+    detection's disparity range (its median disparity ± the support tolerances).
+
+    Attributes
+    ----------
+    enabled : bool
+    min_head_share : float
+        Share of the head band (the box's top ``head_band``) at the detection's depth.
+    max_above_share : float
+        Share of the band above the head (from ``above_band`` to 5 % of the box height
+        above its top) at the detection's depth.
+    head_band, above_band : float
+        Band heights as shares of the box height.
+    inner_width : float
+        Share of the box width (centred) that is checked.
+    """
+
+    enabled: bool = True
+    min_head_share: float = 0.2
+    max_above_share: float = 0.5
+    head_band: float = 0.15
+    above_band: float = 0.3
+    inner_width: float = 0.4
+
+
+def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
+                  high: np.ndarray, config: VerifyConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Shares of the head band and of the band above the head at each box's depth.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+        px, non-finite where invalid.
+    boxes : (N, 4) float
+        Person boxes ``[x, y, w, h]`` (px).
+    low, high : (N,) float
+        Accepted disparity range of each box (px).
+    config : VerifyConfig
+
+    Returns
+    -------
+    head, above : (N,) float
+        NaN where the band lies outside the image (then it does not count against the box).
+    """
+    h_img, w_img = disparity.shape
+    head = np.full(len(boxes), np.nan)
+    above = np.full(len(boxes), np.nan)
+
+    def share(x0: float, x1: float, y0: float, y1: float, lo: float, hi: float) -> float:
+        xa, xb = int(max(x0, 0)), int(min(x1, w_img))
+        ya, yb = int(max(y0, 0)), int(min(y1, h_img))
+        if xb <= xa or yb <= ya:
+            return float("nan")
+        patch = disparity[ya:yb, xa:xb]
+        return float(np.mean((patch >= lo) & (patch <= hi)))
+
+    for i, (x, y, w, h) in enumerate(np.asarray(boxes, np.float64).reshape(-1, 4)):
+        cx, half = x + w / 2, config.inner_width * w / 2
+        head[i] = share(cx - half, cx + half, y, y + config.head_band * h, low[i], high[i])
+        above[i] = share(cx - half, cx + half, y - config.above_band * h, y - 0.05 * h,
+                         low[i], high[i])
+    return head, above

@@ -16,6 +16,10 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -e ".[test]"
+	# TrackEval (HOTA, the MOTChallenge's own metrics) without its dependencies: it asks for
+	# opencv-python, whose cv2 would replace the headless one (and may be OpenCV 5, without
+	# HOGDescriptor); its metric classes need only numpy and scipy.
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps trackeval==1.3.0
 	touch $(STAMP)
 
 demo: install

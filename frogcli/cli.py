@@ -76,12 +76,13 @@ def _register() -> None:
         ground_plane,
         info,
         rectify,
+        run,
         train_drmf,
         train_experts,
     )
     from frogcli.commands import eval as eval_cmd
 
-    for module in (calibrate, rectify, disparity, ground_plane, train_experts, classify,
+    for module in (run, calibrate, rectify, disparity, ground_plane, train_experts, classify,
                    train_drmf, fit, info, eval_cmd):
         module.register(app)
 

@@ -1,0 +1,62 @@
+# Defaults of `frog run` (override with --config FILE or --set section.key=value, e.g.
+# --set disparity.method=frog --set detect.orientation_per_frame=5).
+fps: 10.0                 # frame rate (Hz) when file names carry no timestamps (seqinfo.ini wins)
+threads: 2                # threads scoring the scale levels (1: the main thread only)
+disparity:                # the matcher (see configs/disparity.yaml for every key)
+  method: frog-fast       # frog-fast: half resolution; frog: full resolution, ~5x slower
+  max_disparity: 128      # px at full resolution: 2 m at f B = 256 px m
+rois:                     # people standing on the ground plane
+  depth_min_m: 2.0
+  depth_max_m: 25.0
+  depths: 46              # foot depths (camera Z)
+  depth_spacing: log      # log: a constant share of the depth per step (5.8 %); or linear
+  height_min_m: 1.2
+  height_max_m: 2.0
+  heights: 16
+  scale_step: 1.06        # ratio of consecutive scale levels (one HOG pass each)
+  block_stride: 8         # grid of window origins in a level image (the HOG block stride)
+  max_outside: 0.15       # share of a window allowed past the image top or bottom (padded)
+  box_aspect: 0.41        # width / height of the support box
+support:                  # depth support: share of the box with the disparity of its depth
+  min_share: 0.3
+  tolerance_px: 1.0       # disparity tolerance (px, full resolution)
+  body_depth_m: 0.35      # depth tolerance around the feet (body, pitch)
+  downscale: 4            # support maps at 1/4 resolution
+  inner_width: 0.6        # share of the box width (centred) that is checked
+nms:                      # mean-shift NMS over (x, y, log scale), weighted by P(person)
+  sigma_x: 6.0            # px at the model size (48x96)
+  sigma_y: 12.0
+  sigma_log_scale: 0.2624 # log 1.3
+  min_probability: 0.5    # windows below do not enter
+  iterations: 50
+  merge_distance: 1.0     # modes closer than this (in bandwidths) are one
+detect:
+  orientation_per_frame: 3   # orientation terms per frame (matched tracks, oldest first)
+  dense_scale_step: 1.1      # monocular without ground: pyramid factor
+  dense_min_height: 96.0     # px, smallest sliding window
+  box_aspect: 0.41           # width / height of the reported person box
+  stereo_inner: 0.4          # share of the box width whose median disparity gives depth
+tracker:
+  gate_probability: 0.99     # chi-square gate, 3 dof
+  existence_gain: 0.3        # p <- (1 - g) p + g P(person); missed: p <- (1 - g) p
+  confirm: 0.4               # confirmed once p > 0.4 (latched)
+  delete: 0.2                # deleted when a miss takes p below 0.2
+  birth_probability: 0.5     # unmatched detections at or above start tracks
+  accel_m_s2: 1.5            # person acceleration (m/s^2), white-acceleration model
+  scale_accel: 0.3           # height acceleration, share of the height (1/s^2)
+  assumed_person_height_m: 1.7
+  sigma_xy: 0.05             # measured centre x / foot row noise, share of the height
+  sigma_s: 0.07              # measured height noise, share of the height
+  initial_speed_m_s: 1.5
+  initial_scale_rate: 0.5
+  aspect_gain: 0.2
+  orientation_process_var: 0.05
+  orientation_measurement_var: 0.04
+  sigma_deg: 45.0
+verify:                      # stereo check of a detection's extent (head at its depth, nothing above)
+  enabled: true
+  min_head_share: 0.2        # share of the head band (top 15 % of the box) at the detection's depth
+  max_above_share: 0.5       # share of the band above the head at that depth (poles, walls)
+  head_band: 0.15
+  above_band: 0.3
+  inner_width: 0.4           # share of the box width (centred) checked

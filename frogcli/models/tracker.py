@@ -611,6 +611,30 @@ class Tracker:
         self._tracks = survivors
         return self.tracks
 
+    def update_orientation(self, track_id: int, weights: np.ndarray) -> None:
+        """Filter one track's orientation weights with a measurement made after
+        :meth:`update` (the pipeline runs the orientation term only on some matched tracks).
+
+        Parameters
+        ----------
+        track_id : int
+            A live track.
+        weights : (4,) float
+            Non-negative mixture weights (front, right, back, left) summing to 1.
+
+        Raises
+        ------
+        DataError
+            No live track has that id, or the weights are not 4 non-negative numbers
+            summing to 1.
+        """
+        w = Measurement(np.array([0.0, 0.0, 1.0, 1.0]), 1.0, weights).weights
+        for track in self._tracks:
+            if track.id == track_id:
+                track._update_weights(w, self.config)
+                return
+        raise DataError(f"no live track has id {track_id}")
+
     def step(self, measurements: Sequence[Measurement], dt: float) -> list[TrackState]:
         """:meth:`predict` by ``dt`` seconds, then :meth:`update` with ``measurements``."""
         self.predict(dt)

@@ -179,7 +179,9 @@ class SequenceInfo:
     occlusion_frame_share : float
         Share of frames with a partially occluded person (see :func:`write_stereo_sequence`).
     ms_per_frame : float
-        Rendering and writing time per frame pair (ms).
+        Rendering and writing time per frame pair (ms), the street's rendering apart.
+    street_s : float
+        Time to ray-cast the static street in both views, once per sequence (s).
     """
 
     path: Path
@@ -192,6 +194,7 @@ class SequenceInfo:
     people_in_view: tuple[int, float, int]
     occlusion_frame_share: float
     ms_per_frame: float
+    street_s: float
 
 
 # ----------------------------------------------------------------------------- the rig
@@ -810,8 +813,10 @@ class Crowd:
                     walker.position = walker.position + dt * walker.speed_mps * walk_direction(
                         walker.position, walker.walk_rad)
             self.walkers = [w for w in self.walkers if self._alive(w.position, w.width_m)]
-            counted = sum(1 for w in self.walkers if not w.seen or self.in_view(w.position))
-            if counted < self.target:
+            entering = sum(1 for w in self.walkers if not w.seen)
+            shown = sum(1 for w in self.walkers if self.in_view(w.position))
+            # entering takes a second or two: below the minimum, two may enter at once
+            if shown + entering < self.target or (shown < p.count[0] and entering < 2):
                 walker = self._new_walker(np.zeros(2))
                 if walker is not None:
                     walker.position = self._entry(walker)
@@ -1077,6 +1082,8 @@ def write_stereo_sequence(
     start = time.perf_counter()
     left_static = render_street(street, camera, pose)
     right_static = render_street(street, camera, pose, right=True)
+    street_s = time.perf_counter() - start
+    start = time.perf_counter()
     gt_lines: list[str] = []
     people_lines: list[str] = []
     in_view: list[int] = []
@@ -1123,7 +1130,7 @@ def write_stereo_sequence(
         seconds = time.perf_counter() - start
         info = SequenceInfo(out, frames, size, len(crowd.used), len(gt_lines), counted,
                             len(crops), (min(in_view), float(np.mean(in_view)), max(in_view)),
-                            occluded_frames / frames, 1000.0 * seconds / frames)
+                            occluded_frames / frames, 1000.0 * seconds / frames, street_s)
         (tmp / "gt" / "gt.txt").write_text("".join(line + "\n" for line in gt_lines),
                                            encoding="utf-8")
         (tmp / "gt" / "people.jsonl").write_text("".join(line + "\n" for line in people_lines),
@@ -1176,4 +1183,5 @@ def _provenance(info: SequenceInfo, people_dir: Path, seed: int,
                         "orientation_deg": w.orientation_deg, "height_m": round(w.height_m, 4),
                         "speed_mps": round(w.speed_mps, 4)} for w in crowd.used],
         "ms_per_frame": round(info.ms_per_frame, 1),
+        "street_s": round(info.street_s, 2),
     }

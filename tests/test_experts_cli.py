@@ -13,6 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from frogcli.cli import app
+from frogcli.features.hog import WindowConvention
 from frogcli.synth.people import clutter_images, person_windows, write_peds_folders
 
 runner = CliRunner()
@@ -167,6 +168,49 @@ def test_eval_person_windows(tiny_experts: Path, windows_dir: Path, tmp_path: Pa
         assert 0.0 <= summary[key] <= 1.0
     assert (out / "miss_rate_fppw.png").stat().st_size > 1000
     assert (out / "miss_rate_fppw.csv").read_text().startswith("method,threshold,fppw")
+
+
+class _ScoreInPixel:
+    """A stand-in model whose P(person) of a window is its top-left blue value / 255."""
+
+    window = WindowConvention(48, 96)
+
+    def person_probability(self, windows: np.ndarray) -> np.ndarray:
+        return windows[:, 0, 0, 0] / 255.0
+
+
+def _hand_miss(pos: np.ndarray, neg: np.ndarray, fppw: float) -> float:
+    """Miss rate at the lowest score threshold whose share of negatives at or above it
+    is at most ``fppw``, counted window by window."""
+    ok = [t for t in np.concatenate([pos, neg]) if np.mean(neg >= t) <= fppw]
+    return float(np.mean(pos < min(ok))) if ok else 1.0
+
+
+def test_evaluate_windows_known_answer() -> None:
+    """Ten person windows scored 200 (six), 99, 60, 50 and 10, a hundred negatives scored
+    0..99: at FPPW 1e-3 the four below 200 are missed, at 1e-2 (threshold 99, one negative
+    at it) three, at 0.5 (threshold 50) one. OpenCV's Daimler detector on the same windows
+    (people drawn on the positives, clutter on the negatives) gives the window-by-window
+    count of its own scores."""
+    from frogcli.evaluation.detection import daimler_scores
+    from frogcli.evaluation.windows import evaluate_windows
+    from frogcli.features.hog import HogFeatures, HogParams
+
+    pos = person_windows(3, 5).windows[:10].copy()
+    pos[:, 0, 0, 0] = [200] * 6 + [99, 60, 50, 10]
+    clutter = clutter_images(4, 9, size=(240, 192))
+    neg = np.stack([image[y:y + 96, x:x + 48] for image in clutter
+                    for y in (0, 96) for x in range(0, 193, 16)][:100])
+    neg[:, 0, 0, 0] = np.arange(100)
+    ours, daimler = evaluate_windows(_ScoreInPixel(), pos, neg)
+    assert ours.miss_at(1e-3) == pytest.approx(0.4)
+    assert ours.miss_at(1e-2) == pytest.approx(0.3)
+    assert ours.miss_at(0.5) == pytest.approx(0.1)
+    hog = HogFeatures(_ScoreInPixel.window, HogParams())
+    peer_pos, peer_neg = (daimler_scores(hog.compute(w)) for w in (pos, neg))
+    assert daimler is not None
+    for fppw in (0.01, 0.05, 0.2, 0.5):
+        assert daimler.miss_at(fppw) == pytest.approx(_hand_miss(peer_pos, peer_neg, fppw))
 
 
 def test_eval_person_windows_needs_negatives(tiny_experts: Path, windows_dir: Path) -> None:

@@ -1,4 +1,5 @@
-"""``frog calibrate``: a stereo rig from chessboard pairs."""
+"""``frog calibrate``: a stereo rig from chessboard pairs, or one camera from chessboard
+images."""
 
 from __future__ import annotations
 
@@ -21,8 +22,9 @@ from frogcli.config import config_to_dict, load_config
 from frogcli.errors import ConfigError
 from frogcli.geometry.calibration import CalibrateConfig, RectifyConfig
 from frogcli.io.atomic import check_writable
+from frogcli.io.camera import write_camera
 from frogcli.io.rig import write_rig
-from frogcli.pipelines.calibrate import calibrate_folder
+from frogcli.pipelines.calibrate import calibrate_camera_folder, calibrate_folder
 
 MODEL_CHOICES = ("auto", "pinhole", "rational", "fisheye")
 
@@ -33,31 +35,45 @@ def register(app: typer.Typer) -> None:
     @app.command("calibrate")
     @handle_errors
     def calibrate(
-        stereo_dir: Path = typer.Option(..., "--stereo-dir", help="Folder of chessboard pairs: "
-                                        "leftNN.*/rightNN.*, left-NNNN.*/right-NNNN.*, or left/ "
-                                        "and right/ subfolders."),
+        stereo_dir: Path | None = typer.Option(None, "--stereo-dir", help="Folder of chessboard "
+                                               "pairs: leftNN.*/rightNN.*, left-NNNN.*/"
+                                               "right-NNNN.*, or left/ and right/ subfolders."),
+        mono_dir: Path | None = typer.Option(None, "--mono-dir", help="Folder of chessboard "
+                                             "images of one camera (instead of --stereo-dir): "
+                                             "writes a camera file (K, D, image size)."),
         board: str = typer.Option(..., "--board", help="Inner corners COLSxROWS, e.g. 9x6."),
         output: Path = typer.Option(..., "-o", "--output", help="Rig file to write: .yaml "
-                                    "(OpenCV FileStorage) or .h5 (HDF5 artefact)."),
+                                    "(OpenCV FileStorage) or .h5 (HDF5 artefact); with "
+                                    "--mono-dir a camera .yaml."),
         square: float = typer.Option(0.025, "--square", help="Side of one square; the baseline "
                                      "and T are in this unit (default metres)."),
         list_file: Path | None = typer.Option(None, "--list", help="OpenCV image list "
                                               "(stereo_calib.xml) instead of file-name pairing."),
         model: str = typer.Option("auto", "--model", help="Lens model: auto (chosen by "
                                   "cross-validation), pinhole, rational or fisheye."),
-        alpha: float | None = typer.Option(None, "--alpha", help="Rectification scaling: 0 "
-                                           "keeps only valid pixels, 1 keeps all source pixels."),
+        alpha: float | None = typer.Option(None, "--alpha", help="Rectification scaling (with "
+                                           "--mono-dir: of the pinhole camera): 0 keeps only "
+                                           "valid pixels, 1 keeps all source pixels."),
         config_file: Path | None = ConfigOption,
         overrides: list[str] = SetOption,
         force: bool = ForceOption,
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
     ) -> None:
-        """Calibrate a stereo rig from chessboard pairs and write the rig with rectification.
+        """Calibrate a stereo rig from chessboard pairs and write the rig with rectification,
+        or one camera from chessboard images (--mono-dir) and write its K, D and pinhole camera.
 
         Example: frog calibrate --stereo-dir data/samples/calib-opencv --board 9x6 -o rig.yaml
+
+        Example: frog calibrate --mono-dir shots --board 9x6 -o camera.yaml
         """
         console.set_quiet(quiet or json_out)
+        if (stereo_dir is None) == (mono_dir is None):
+            raise ConfigError("give --stereo-dir DIR (a stereo rig) or --mono-dir DIR (one "
+                              "camera), " + ("not both" if stereo_dir else "one of them"))
+        if mono_dir is not None and list_file is not None:
+            raise ConfigError("--list pairs stereo images: use it with --stereo-dir, not "
+                              "--mono-dir")
         cols_rows = parse_board(board)
         if square <= 0:
             raise ConfigError(f"--square {square}: the square size must be positive")
@@ -69,6 +85,9 @@ def register(app: typer.Typer) -> None:
         if alpha is not None:
             config = replace(config, rectify=RectifyConfig(alpha=alpha))
         check_writable(output, force)
+        if mono_dir is not None:
+            _calibrate_camera(mono_dir, cols_rows, square, config, output, force, json_out)
+            return
 
         with console.stage_progress() as progress:
             run = calibrate_folder(stereo_dir, cols_rows, square, config, list_file, progress)
@@ -127,3 +146,65 @@ def register(app: typer.Typer) -> None:
             rows.append(("held-out error", ", ".join(
                 f"{name} {err:.4f} px" for name, err in result.cv_errors.items())))
         console.out.print(console.key_value_table("frog calibrate", rows))
+
+
+def _calibrate_camera(mono_dir: Path, board: tuple[int, int], square: float,
+                      config: CalibrateConfig, output: Path, force: bool, json_out: bool
+                      ) -> None:
+    """``frog calibrate --mono-dir``: one camera to ``output``, reported as a table or JSON."""
+    if output.suffix.lower() not in (".yaml", ".yml", ".xml"):
+        raise ConfigError(f"-o {output}: a camera file is .yaml, .yml or .xml")
+    with console.stage_progress() as progress:
+        result = calibrate_camera_folder(mono_dir, board, square, config, progress)
+    camera = result.camera
+    for name in result.not_found:
+        console.warn(f"board not found in {name}: image skipped")
+    for name, why in result.skipped_models.items():
+        console.warn(f"lens model {name} set aside: {why}")
+    for name, rms in result.rejected.items():
+        console.warn(f"view {name} rejected: RMS {rms:.3f} px, far above the rest")
+    write_camera(output, camera, force)
+    pinhole = camera.pinhole
+    if json_out:
+        console.print_json({
+            "model": camera.model,
+            "distortion": camera.distortion,
+            "rms": camera.rms,
+            "views_used": list(camera.views_used),
+            "views_rejected": list(camera.views_rejected),
+            "n_views_used": len(camera.views_used),
+            "n_views_rejected": len(camera.views_rejected),
+            "K": camera.K.tolist(),
+            "D": camera.D.tolist(),
+            "image_size": list(camera.image_size),
+            "pinhole": {"focal_px": pinhole.focal_px, "cx": pinhole.cx, "cy": pinhole.cy},
+            "cv_errors": result.cv_errors,
+            "images_total": result.views_total,
+            "images_found": result.views_found,
+            "skipped_models": result.skipped_models,
+            "corner_refinement": result.refinement,
+            "frontal_refinement": result.frontal,
+            "output": str(output),
+            "config": config_to_dict(config),
+        })
+        return
+    K = camera.K
+    rows = [
+        ("output", output),
+        ("model", f"{camera.model} ({camera.distortion})"),
+        ("image size", f"{camera.width}x{camera.height}"),
+        ("images", f"{result.views_found} of {result.views_total} with the board, "
+                   f"{len(camera.views_used)} used"),
+        ("rejected", ", ".join(camera.views_rejected) or "none"),
+        ("rms", f"{camera.rms:.4f} px"),
+        ("camera", f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} cy {K[1, 2]:.2f} "
+                   f"D {np.array2string(camera.D, precision=4)}"),
+        ("pinhole", f"f {pinhole.focal_px:.2f} cx {pinhole.cx:.2f} cy {pinhole.cy:.2f} "
+                    f"(alpha {camera.alpha:g})"),
+        ("corner refinement", result.refinement
+         + (f", then fronto-parallel {result.frontal}" if result.frontal else "")),
+    ]
+    if result.cv_errors:
+        rows.append(("held-out error", ", ".join(
+            f"{name} {err:.4f} px" for name, err in result.cv_errors.items())))
+    console.out.print(console.key_value_table("frog calibrate --mono-dir", rows))

@@ -1,6 +1,7 @@
 """The ground plane in the rectified left camera frame, and the maps the pipeline needs.
 
-Frame: the rectified left camera, ``x`` right, ``y`` down, ``z`` forward, metres. The floor
+Frame: the rectified left camera, ``x`` right, ``y`` down, ``z`` forward, metres (for a single
+camera its ideal pinhole camera, :attr:`GroundPlane.lens` mapping the raw image there). The floor
 is ``n · X = d`` with the unit normal ``n`` pointing from the camera towards the floor, so
 ``d`` is the camera height. Pitch is the angle of the optical axis below the horizon
 (``asin n_z``); roll the angle of the floor's down direction from the image's ``y`` axis
@@ -15,6 +16,7 @@ where the noise is the same at every depth.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -22,17 +24,23 @@ import numpy as np
 from frogcli.errors import DataError
 from frogcli.geometry.rig import StereoRig
 
+if TYPE_CHECKING:  # frogcli.geometry.camera builds on GroundCamera
+    from frogcli.geometry.camera import MonoCamera
+
 
 @dataclass(frozen=True)
 class GroundCamera:
     """The rectified left camera: pinhole, square pixels, and the stereo baseline.
+
+    A single camera's is its pinhole camera (:attr:`frogcli.geometry.camera.MonoCamera.
+    pinhole`) with ``baseline_m = 0``: no disparity.
 
     Attributes
     ----------
     focal_px, cx, cy : float
         Rectified projection (px).
     baseline_m : float
-        Distance between the rectified optical centres (m).
+        Distance between the rectified optical centres (m); 0 for a single camera.
     width, height : int
         Image size (px).
     """
@@ -80,6 +88,11 @@ class GroundPlane:
         How it was found (``markers``, ``floor-points``, ``disparity``).
     stats : dict
         Fit quality (inliers, rms), JSON-ready.
+    lens : MonoCamera or None
+        For a single camera with a lens: the raw camera, whose ``pinhole`` is ``camera``;
+        its ``undistort_points`` / ``distort_points`` / ``undistortion_maps`` map between the
+        raw input image and the image the plane is expressed in. ``None`` for a rig (its
+        rectification does that).
     """
 
     normal: np.ndarray
@@ -87,6 +100,7 @@ class GroundPlane:
     camera: GroundCamera
     source: str = ""
     stats: dict = field(default_factory=dict)
+    lens: MonoCamera | None = None
 
     @property
     def camera_height(self) -> float:

@@ -1,14 +1,17 @@
-"""Finding the ground plane of a rig: from floor markers or from the disparity of pairs."""
+"""Finding the ground plane of a rig (from floor markers or from the disparity of pairs) or of
+a single camera (from floor markers with their floor positions)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
+from frogcli.geometry.camera import MonoCamera
 from frogcli.geometry.disparity import DisparityConfig, compute_disparity
 from frogcli.geometry.ground import (
     GroundCamera,
@@ -29,7 +32,8 @@ from frogcli.pipelines.rectify import Rectifier
 
 @dataclass(frozen=True)
 class GroundRun:
-    """A ground plane, the left image it was seen in (for the preview) and what was used."""
+    """A ground plane, the image it was seen in (rectified left, or undistorted for a single
+    camera: for the preview) and what was used."""
 
     plane: GroundPlane
     left: np.ndarray | None
@@ -134,6 +138,48 @@ def find_ground(rig: StereoRig, config: GroundConfig, disparity_config: Disparit
     return GroundRun(plane, left, provenance)
 
 
+def find_ground_mono(camera: MonoCamera, markers: Path, image: Path | None = None
+                     ) -> GroundRun:
+    """The floor plane of a single camera from markers with floor positions.
+
+    The markers' raw image pixels are undistorted into the camera's pinhole image, where the
+    planar pose is fitted (:func:`frogcli.geometry.ground.ground_from_markers`); the plane
+    carries the camera as its ``lens``.
+
+    Parameters
+    ----------
+    camera : MonoCamera
+    markers : Path
+        ``markers.yaml`` with ``u, v`` in the raw (distorted) image and ``x, y`` (m) on the
+        floor for every marker, at least 4.
+    image : Path, optional
+        A raw frame of the camera, undistorted for the preview.
+
+    Raises
+    ------
+    ConfigError
+        A marker without a floor position.
+    DataError
+        Bad files, too few markers, no pose, or an image of another size.
+    """
+    found = read_markers(markers)
+    if found.floor is None:
+        raise ConfigError(f"markers in {markers} need floor positions x and y (m) with "
+                          "--camera: a single camera cannot triangulate them")
+    plane = ground_from_markers(camera.undistort_points(found.image), found.floor,
+                                camera.pinhole)
+    undistorted = None
+    if image is not None:
+        raw = read_image(image)
+        if (raw.shape[1], raw.shape[0]) != tuple(camera.image_size):
+            raise DataError(f"{image} is {raw.shape[1]}x{raw.shape[0]} but the camera was "
+                            f"calibrated at {camera.width}x{camera.height}: use a frame of "
+                            "this camera")
+        undistorted = cv2.remap(raw, *camera.undistortion_maps(), cv2.INTER_LINEAR)
+    provenance = {"markers": str(markers), "image": None if image is None else str(image)}
+    return GroundRun(replace(plane, lens=camera), undistorted, provenance)
+
+
 def preview_path(output: Path) -> Path:
     """Where ``--preview`` writes for ``-o output``: ``NAME.preview.png`` beside it."""
     return Path(output).with_suffix(".preview.png")
@@ -146,7 +192,9 @@ def write_ground_run(run: GroundRun, output: Path, preview: bool, force: bool) -
     for path in targets:
         check_writable(path, force)
     if preview and run.left is None:
-        raise ConfigError("--preview needs --stereo-dir (the grid is drawn on its first left "
+        raise ConfigError("--preview needs --image FILE (the grid is drawn on it, "
+                          "undistorted)" if run.plane.lens is not None else
+                          "--preview needs --stereo-dir (the grid is drawn on its first left "
                           "image)")
     if preview and run.left is not None:
         with atomic_path(targets[1], force) as tmp:

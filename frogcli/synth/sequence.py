@@ -324,10 +324,10 @@ def random_street(config: SceneConfig, camera: GroundCamera, rng: np.random.Gene
             columns.append(Column(cx, cy, float(rng.uniform(0.05, 0.1)),
                                   float(rng.uniform(2.2, 3.6)), colour))
         elif kind == 1:    # bin
-            columns.append(Column(cx, cy, float(rng.uniform(0.25, 0.35)),
+            columns.append(Column(cx, cy, float(rng.uniform(0.2, 0.28)),
                                   float(rng.uniform(0.9, 1.15)), colour, 6.0))
         elif kind == 2:    # pillar, person-sized
-            columns.append(Column(cx, cy, float(rng.uniform(0.18, 0.28)),
+            columns.append(Column(cx, cy, float(rng.uniform(0.15, 0.22)),
                                   float(rng.uniform(1.6, 2.0)), colour,
                                   float(rng.choice([0.0, 2.5]))))
         else:              # standing sign, person-sized

@@ -41,7 +41,10 @@ class BlockGrid:
         size = (block + stride * (nbx - 1), block + stride * (nby - 1))
         hog = cv2.HOGDescriptor(size, (block, block), (stride, stride),
                                 (params.cell, params.cell), params.nbins)
-        flat = hog.compute(np.ascontiguousarray(image[:size[1], :size[0]]))
+        # One window at the origin of the whole image: pixels past the grid still give the
+        # last blocks' gradients, as in a per-window compute.
+        flat = hog.compute(np.ascontiguousarray(image), winStride=(stride, stride),
+                           padding=(0, 0), locations=((0, 0),))
         self.blocks = flat.reshape(nbx, nby, -1)
         self.stride = stride
 

@@ -275,6 +275,7 @@ def run_sequence(request: RunRequest, config: RunConfig,
     check_dir_writable(request.out, request.force)
     if request.video is not None and Path(request.video).exists() and not request.force:
         raise ConfigError(f"{request.video} already exists: pass --force to overwrite it")
+    frames, total = _frames(request, config)
     rig = read_rig(rig_path) if rig_path is not None else None
     plane = read_ground(ground_path) if ground_path is not None else None
     if plane is not None and ground_path is not None:
@@ -284,7 +285,6 @@ def run_sequence(request: RunRequest, config: RunConfig,
     if stereo and plane is None:
         raise ConfigError(f"frog run --stereo-dir needs a ground plane: pass --ground or put "
                           f"ground.yaml in {request.stereo_dir} (frog ground-plane writes one)")
-    frames, total = _frames(request, config)
     pipeline = RunPipeline(config, experts, rig, plane, request.rectified, stereo)
     live, stream = _servers(request)
     outputs = sinks = None

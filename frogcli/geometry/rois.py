@@ -101,7 +101,8 @@ class RoiGrid:
     Windows are in level coordinates: level ``l`` is the image scaled by ``1 / scales[l]``;
     a window's top-left corner is ``(x0, y0)`` there (multiples of the block stride; a
     window may leave the image's top or bottom by ``max_outside`` of its height: the level
-    image is padded), its size the model's. In the input image the window is ``scale × (x0, y0, W, H)``.
+    image is padded), its size the model's. In the input image the window is
+    ``scale × (x0, y0, W, H)``.
 
     Attributes
     ----------

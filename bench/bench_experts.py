@@ -138,6 +138,7 @@ def export_val(config: ExpertsConfig, out: Path) -> None:
         read_orientation_labels,
         read_orientation_list,
         split_groups,
+        viper_group,
     )
 
     data = config.data
@@ -158,7 +159,7 @@ def export_val(config: ExpertsConfig, out: Path) -> None:
                 lines.append(f"{path.name},{group},,{annotated[path.name]:g}")
     (out / "orientation-inria" / "labels.csv").write_text("\n".join(lines) + "\n")
     rows = read_orientation_labels(data.folder("viper"))
-    ids = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
+    ids = np.asarray([viper_group(r) for r in rows])
     lines = ["file,person_id,camera,orientation_deg"]
     windows = read_orientation_crops_for_export(data.folder("viper"), config)
     for row, part, window in zip(rows, split_groups(ids, fractions, config.split.seed),

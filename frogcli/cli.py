@@ -77,13 +77,14 @@ def _register() -> None:
         info,
         rectify,
         run,
+        synth,
         train_drmf,
         train_experts,
     )
     from frogcli.commands import eval as eval_cmd
 
     for module in (run, calibrate, rectify, disparity, ground_plane, train_experts, classify,
-                   train_drmf, fit, info, eval_cmd):
+                   train_drmf, fit, info, eval_cmd, synth):
         module.register(app)
 
 

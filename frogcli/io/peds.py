@@ -249,10 +249,16 @@ def read_orientation_crops(folder: Path, convention: WindowConvention,
         if tight and w / h < 0.5 * (1 - 0.5 * convention.aspect_tolerance):
             image = tight_crop_to_window(image, convention.person_fraction)
         windows.put(i, image, strict and not tight, str(path))
-    groups = np.asarray([f"person:{r.get('person_id') or r['file']}" for r in rows])
+    groups = np.asarray([viper_group(r) for r in rows])
     angles = np.mod(np.asarray([float(r["orientation_deg"]) for r in rows]), 360.0)
     return PersonWindows(windows.model, groups, angles, np.asarray([r["file"] for r in rows]),
                          windows.detail)
+
+
+def viper_group(row: dict[str, str]) -> str:
+    """The split group of an orientation-labelled crop: its person (both crops of a VIPeR
+    person go to the same part), or the file when the row names no person."""
+    return f"person:{row.get('person_id') or row['file']}"
 
 
 class _Windows:

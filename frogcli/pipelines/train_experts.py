@@ -26,7 +26,9 @@ from frogcli.io.peds import (
     read_inria_crops,
     read_negative_images,
     read_orientation_crops,
+    read_orientation_labels,
     split_groups,
+    viper_group,
     with_orientations,
 )
 from frogcli.models.experts import (
@@ -264,3 +266,40 @@ def train_experts(config: ExpertsConfig, progress: StageProgress | None = None) 
                              "use, non-commercial), OpenCV samples (Apache-2.0)",
                   **data.counts}
     return TrainedExperts(model, provenance, validation)
+
+
+def write_validation_people(config: ExpertsConfig, out: Path, force: bool = False) -> int:
+    """Copy the VIPeR crops of the validation split (people the experts trained with this
+    config never saw) into ``out`` with their ``labels.csv``: the people of generated
+    sequences that test trained experts fairly.
+
+    Returns
+    -------
+    int
+        Crops written.
+
+    Raises
+    ------
+    DataError
+        No VIPeR folder under ``config.data``.
+    OutputExistsError
+        ``out`` exists and is not empty, without ``force``.
+    """
+    import shutil
+
+    from frogcli.io.atomic import atomic_dir
+
+    folder = config.data.folder("viper")
+    rows = read_orientation_labels(folder)
+    ids = np.asarray([viper_group(r) for r in rows])
+    parts = split_groups(ids, (config.split.val_fraction, config.split.calib_fraction),
+                         config.split.seed)
+    lines = ["file,person_id,camera,orientation_deg"]
+    with atomic_dir(Path(out), force) as tmp:
+        for row, part in zip(rows, parts, strict=True):
+            if part == 1:
+                shutil.copy(folder / row["file"], tmp / row["file"])
+                lines.append(f"{row['file']},{row.get('person_id', '')},"
+                             f"{row.get('camera', '')},{row['orientation_deg']}")
+        (tmp / "labels.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return len(lines) - 1

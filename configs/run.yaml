@@ -60,3 +60,4 @@ verify:                      # stereo check of a detection's extent (head at its
   head_band: 0.15
   above_band: 0.3
   inner_width: 0.4           # share of the box width (centred) checked
+  refine_top: true           # the box top moves to where the pixels of its depth begin

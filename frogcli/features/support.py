@@ -149,6 +149,8 @@ class VerifyConfig:
         Band heights as shares of the box height.
     inner_width : float
         Share of the box width (centred) that is checked.
+    refine_top : bool
+        Move each box's top to the top of the pixels at its depth (:func:`refine_tops`).
     """
 
     enabled: bool = True
@@ -157,6 +159,7 @@ class VerifyConfig:
     head_band: float = 0.15
     above_band: float = 0.3
     inner_width: float = 0.4
+    refine_top: bool = True
 
 
 def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
@@ -196,3 +199,52 @@ def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
         above[i] = share(cx - half, cx + half, y - config.above_band * h, y - 0.05 * h,
                          low[i], high[i])
     return head, above
+
+
+def refine_tops(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
+                high: np.ndarray, band: float = 0.3, min_share: float = 0.3,
+                reach_up: float = 0.35, reach_down: float = 0.2) -> np.ndarray:
+    """Boxes whose top is moved to the top of the object at their depth.
+
+    A classifier window's scale is coarse (a scale level, the NMS mode), but the head of a
+    person standing at a known depth is where the pixels of that depth end: in the central
+    ``band`` of the box's width, the first row from above (from ``reach_up`` of the box
+    height above its top to ``reach_down`` below it) in which at least ``min_share`` of
+    the pixels lie in ``[low, high]`` becomes the top; the bottom (the feet) stays, the
+    width keeps the aspect. An object that goes on above the searched rows (a pole, a
+    wall) gets the highest row: the band above it then shows the object too.
+
+    Parameters
+    ----------
+    disparity : (H, W) float32
+    boxes : (N, 4) float
+        ``[x, y, w, h]`` px.
+    low, high : (N,) float
+        Each box's disparity range (px).
+
+    Returns
+    -------
+    (N, 4) float
+        Refined boxes (unchanged where no row qualifies).
+    """
+    h_img, w_img = disparity.shape
+    out = np.array(boxes, np.float64, copy=True).reshape(-1, 4)
+    for i, (x, y, w, h) in enumerate(out.copy()):
+        cx = x + w / 2
+        xa, xb = int(max(cx - band * w / 2, 0)), int(min(cx + band * w / 2 + 1, w_img))
+        ya, yb = int(max(y - reach_up * h, 0)), int(min(y + reach_down * h, h_img))
+        if xb <= xa or yb <= ya:
+            continue
+        patch = disparity[ya:yb, xa:xb]
+        rows = np.mean((patch >= low[i]) & (patch <= high[i]), axis=1)
+        hit = np.flatnonzero(rows >= min_share)
+        if hit.size == 0:
+            continue
+        top = ya + hit[0]
+        bottom = y + h
+        new_h = bottom - top
+        if new_h <= 0:
+            continue
+        new_w = w * new_h / h
+        out[i] = (cx - new_w / 2, top, new_w, new_h)
+    return out

@@ -18,7 +18,8 @@ Per frame, in the order the stages run (each a plain function of the frame's dat
   ``(x, y, log scale)`` weighted by P(person); a mode keeps its members' largest P.
 - **verify** (:func:`verify`, stereo): a detection's depth is the median disparity of its
   box's centre; its head band must be at that depth and the band above its head mostly
-  not (poles, columns and walls are taller than people).
+  not (poles, columns and walls are taller than people); the box's top moves to where the
+  pixels of its depth begin (the window's scale is a coarse level, the head is exact).
 - **ground** (:func:`locate`): each detection's floor position from the ground plane at its
   foot point, and from its median disparity.
 - **track** (:class:`frogcli.models.tracker.Tracker`): Kalman filters, gating, Hungarian
@@ -52,6 +53,7 @@ from frogcli.features.support import (
     box_shares,
     disparity_bounds,
     extent_shares,
+    refine_tops,
     support_integrals,
 )
 from frogcli.geometry.disparity import DisparityConfig, compute_disparity
@@ -372,8 +374,15 @@ class RunPipeline:
                          np.nan)
         low, high = disparity_bounds(np.where(known, depth, 1.0), cam.focal_px,
                                      cam.baseline_m, self.config.support)
-        head, above = extent_shares(disparity, detections.boxes, low, high, cfg)
+        boxes = detections.boxes.copy()
+        if cfg.refine_top:
+            boxes[known] = refine_tops(disparity, boxes[known], low[known], high[known])
+        head, above = extent_shares(disparity, boxes, low, high, cfg)
         bad = known & ((head < cfg.min_head_share) | (above > cfg.max_above_share))
+        window = self.experts.window
+        detections = Detections(np.array([_window_of(b, window.person_fraction)
+                                          for b in boxes]).reshape(-1, 4), boxes,
+                                detections.probability, med)
         return detections.subset(~bad)
 
     def locate(self, boxes: np.ndarray, disparity: np.ndarray | None = None

@@ -388,6 +388,22 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
         DRMF.load(broken)
 
 
+def _similarity_of_symmetric_template(model: DRMF, points: np.ndarray) -> tuple[float, float]:
+    """Scale and angle (radians) of the least-squares similarity taking the frontal mean made
+    mirror-symmetric onto ``points``, in closed form (complex numbers), independently of the
+    library's Procrustes: ``s e^{i angle} = sum(conj(w) z) / sum(|w|^2)`` for the centred
+    template ``w`` and points ``z``."""
+    from frogcli.models.pdm import MIRROR_68
+
+    front = model.pdm_.project(np.r_[1.0, np.zeros(5)])
+    template = 0.5 * (front + front[MIRROR_68] * [-1.0, 1.0])
+    w = template[:, 0] + 1j * template[:, 1]
+    z = points[:, 0] + 1j * points[:, 1]
+    w, z = w - w.mean(), z - z.mean()
+    a = np.sum(np.conj(w) * z) / np.sum(np.abs(w) ** 2)
+    return float(np.abs(a)), float(np.angle(a))
+
+
 def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
         tiny, tmp_path: Path) -> None:
     model, test, _ = tiny
@@ -422,9 +438,8 @@ def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
         shifted.aligned_ = [dataclasses.replace(r, weights=np.zeros_like(r.weights),
                                                 bias=np.tile(bias, (1, 68)))]
         moved = shifted.fit(image, box)
-        frame = model.pdm_.similarity_init(before.points, n_modes=0, symmetric=True)
-        down = 2.0 * frame[0] / cfg.aligned_face_size * np.array([-np.sin(frame[3]),
-                                                                   np.cos(frame[3])])
+        scale, angle = _similarity_of_symmetric_template(model, before.points)
+        down = 2.0 * scale / cfg.aligned_face_size * np.array([-np.sin(angle), np.cos(angle)])
         np.testing.assert_allclose(moved.points - before.points, np.tile(down, (68, 1)),
                                    atol=1e-9)
         assert moved.score == before.score and moved.n_iter == before.n_iter + 1
@@ -624,8 +639,7 @@ def test_shipped_model_beats_the_mean_shape_on_the_sample_faces() -> None:
     from frogcli.io.landmarks import load_face_set
     from frogcli.models.drmf import DEFAULT_MODEL
 
-    if not DEFAULT_MODEL.is_file():
-        pytest.skip("no shipped model (build it with make models)")
+    assert DEFAULT_MODEL.is_file(), f"{DEFAULT_MODEL} is missing: the README promises it ships"
     model = DRMF.load("default")
     assert model.detector is not None
     samples = Path(__file__).resolve().parents[1] / "data" / "samples" / "faces"

@@ -193,13 +193,24 @@ def _basis4() -> np.ndarray:
 
 
 def test_shipped_term_weights_carry_the_fitted_temperature() -> None:
+    """The orientation coefficients the shipped model predicts with are (1 - a) t I for the
+    HOG term and a/2 t I for each learned box, with t and a the values training fitted and
+    recorded in the artefact's metrics (read from the file, not through the loader)."""
+    import json
+
+    from frogcli.io.artefacts import SHIPPED_MODELS
+
+    with h5py.File(SHIPPED_MODELS / "experts-default.h5") as h5:
+        metrics = json.loads(h5.attrs["metrics"])
     model = OrientationExperts.load("default")
-    t, a = model.term_temperature_, model.learned_weight_
-    assert 0.5 <= t <= 16.0 and t == model.metrics_["orientation_temperature"]
-    assert len(model.learned_) == 2 and 0.0 <= a <= 0.5
-    assert a == model.metrics_["orientation_learned_weight"]
-    np.testing.assert_allclose(model.orient_coef_, np.hstack(
-        [(1 - a) * t * np.eye(8)] + [a / 2 * t * np.eye(8)] * 2))
+    coef = model.orient_coef_
+    t, a = coef[0, 0] + 2 * coef[0, 8], 2 * coef[0, 8] / (coef[0, 0] + 2 * coef[0, 8])
+    assert t == pytest.approx(metrics["orientation_temperature"], rel=1e-9)
+    assert a == pytest.approx(metrics["orientation_learned_weight"], rel=1e-9, abs=1e-12)
+    assert 0.5 <= t <= 16.0 and 0.0 <= a <= 0.5 and len(model.learned_) == 2
+    assert (model.term_temperature_, model.learned_weight_) == pytest.approx((t, a))
+    np.testing.assert_allclose(coef, np.hstack(
+        [(1 - a) * t * np.eye(8)] + [a / 2 * t * np.eye(8)] * 2), atol=1e-12)
 
 
 def test_platt_recovers_known_sigmoid() -> None:

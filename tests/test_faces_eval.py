@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,9 +117,11 @@ class _FakeModel:
         self.records = records
         self.detector = _FakeDetector(records) if with_detector else None
         self.calls: list[str] = []
+        self.delay_s: dict[str, float] = {}
 
     def fit(self, image: np.ndarray, box, fitter: str = "drmf") -> _Result:
         self.calls.append(fitter)
+        time.sleep(self.delay_s.get(fitter, 0.0))
         centres = [np.add(landmark_box(r.points)[:2], landmark_box(r.points)[2:]) / 2
                    for r in self.records]
         c = np.add(box[:2], box[2:]) / 2
@@ -140,6 +143,7 @@ def records(monkeypatch: pytest.MonkeyPatch) -> list[FaceRecord]:
 
 def test_gt_box_evaluation_gives_the_known_errors(records) -> None:
     model = _FakeModel(records)
+    model.delay_s = {"drmf": 0.004}      # a fit of 4 ms, and RLMS's of next to nothing
     ev = evaluate_faces(model, records, ["drmf", "rlms"], "gt-box", "inter-ocular", 68)
     gt = np.stack([r.points for r in records])
     iod = np.linalg.norm(gt[:, 36] - gt[:, 45], axis=1)
@@ -154,7 +158,8 @@ def test_gt_box_evaluation_gives_the_known_errors(records) -> None:
     assert s["nme_median"] == pytest.approx(np.median(5 / iod))
     assert s["auc"] == pytest.approx(np.mean(np.clip(1 - 5 / iod / 0.08, 0, 1)))
     assert s["failure_rate"] == pytest.approx(np.mean(5 / iod > 0.08))
-    assert s["ms_per_face"] >= 0
+    assert 4.0 <= s["ms_per_face"] < 400.0
+    assert summary["fitters"][1]["ms_per_face"] < s["ms_per_face"]
     assert summary["n_detector_misses"] == 0
 
 
@@ -295,8 +300,7 @@ def test_shipped_model_on_the_validation_split(shared_data: Path) -> None:
     the mean shape, mean NME (inter-pupil) <= 5.5 % and AUC (outer eye corners) >= 0.50."""
     from frogcli.models.drmf import DEFAULT_MODEL, DRMF, is_validation
 
-    if not DEFAULT_MODEL.is_file():
-        pytest.skip("no shipped model (make models)")
+    assert DEFAULT_MODEL.is_file(), f"{DEFAULT_MODEL} is missing: the README promises it ships"
     faces = load_face_set([shared_data / "faces" / "train" / d for d in ("lfpw", "helen",
                                                                           "afw")])
     val = [r for r in faces if is_validation(r.image_path, 0.1, 0)]

@@ -245,7 +245,12 @@ def test_command_warns_on_unrectified_pairs(rig_and_pairs, tmp_path: Path) -> No
     cv2.imwrite(str(pairs / "right01.png"), np.roll(right, 8, axis=0))
     result = run("ground-plane", "--rig", rig_and_pairs["rig"], "--stereo-dir", pairs,
                  "--rectified", "-o", tmp_path / "g.yaml", "--max-disparity", 64)
-    assert "does not look rectified" in " ".join(result.stderr.split())
+    # the warning names the cause, then the junk disparity fails as one error line
+    assert result.exit_code == 2, result.output
+    stderr = " ".join(result.stderr.split())
+    assert "does not look rectified" in stderr
+    assert "error: no floor visible" in stderr and "Traceback" not in result.output
+    assert not (tmp_path / "g.yaml").exists()
 
 
 def test_demo_scene_writer(tmp_path: Path) -> None:

@@ -30,6 +30,7 @@ nms:                      # mean-shift NMS over (x, y, log scale), weighted by P
   min_probability: 0.5    # windows below do not enter
   iterations: 50
   merge_distance: 1.0     # modes closer than this (in bandwidths) are one
+  max_inside: 0.7         # drop a mode 70 % inside a stronger, larger one (legs, heads)
 detect:
   orientation_per_frame: 3   # orientation terms per frame (matched tracks, oldest first)
   dense_scale_step: 1.1      # monocular without ground: pyramid factor

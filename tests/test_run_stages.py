@@ -218,3 +218,24 @@ def test_frame_numbers_come_from_names(tmp_path):
     assert [r.number for r in refs] == [1, 2, 4]
     assert [r.index for r in refs] == [0, 1, 2]
     assert refs[2].timestamp == pytest.approx(2 / 25)
+
+
+def test_run_yaml_documents_the_defaults():
+    """configs/run.yaml lists the defaults of RunConfig; it must not drift from the code."""
+    from frogcli.config import load_config
+    from frogcli.pipelines.run import RunConfig
+
+    assert load_config(RunConfig, "run") == RunConfig()
+
+
+def test_nms_drops_a_part_scored_as_a_smaller_person():
+    """A strong person window and a weaker, half-size window on its legs: the legs go; the
+    same small window beside the person stays."""
+    centres = np.array([[100.0, 200.0], [100.0, 240.0], [200.0, 240.0]])
+    scales = np.array([2.0, 1.0, 1.0])
+    probs = np.array([0.99, 0.8, 0.8])
+    result = mean_shift_nms(centres, scales, probs, NmsConfig(max_inside=0.7))
+    assert len(result.probability) == 2
+    assert result.members[1] == -1 and result.members[2] >= 0
+    keep_all = mean_shift_nms(centres, scales, probs, NmsConfig(max_inside=1.0))
+    assert len(keep_all.probability) == 3

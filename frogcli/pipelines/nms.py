@@ -35,6 +35,10 @@ class NmsConfig:
         Mean-shift iterations at most.
     merge_distance : float
         Modes closer than this (Mahalanobis, in bandwidths) are one detection.
+    max_inside : float
+        A mode whose window lies at least this share inside the window of a more probable,
+        larger mode is dropped: a person's legs, torso or head scored as a smaller person
+        (1: keep every mode).
     """
 
     sigma_x: float = 6.0
@@ -43,6 +47,7 @@ class NmsConfig:
     min_probability: float = 0.5
     iterations: int = 50
     merge_distance: float = 1.0
+    max_inside: float = 0.7
 
     def __post_init__(self) -> None:
         if min(self.sigma_x, self.sigma_y, self.sigma_log_scale) <= 0:
@@ -74,7 +79,8 @@ class NmsResult:
 
 
 def mean_shift_nms(centres: np.ndarray, scales: np.ndarray, probability: np.ndarray,
-                   config: NmsConfig | None = None) -> NmsResult:
+                   config: NmsConfig | None = None, window_size: tuple[int, int] = (48, 96)
+                   ) -> NmsResult:
     """Mean-shift NMS of window detections.
 
     Parameters
@@ -86,6 +92,8 @@ def mean_shift_nms(centres: np.ndarray, scales: np.ndarray, probability: np.ndar
     probability : (N,) float
         P(person), the points' weights.
     config : NmsConfig, optional
+    window_size : (int, int)
+        The model window ``(W, H)`` px at scale 1 (for ``max_inside``).
 
     Returns
     -------
@@ -144,4 +152,32 @@ def mean_shift_nms(centres: np.ndarray, scales: np.ndarray, probability: np.ndar
     relabel[rank] = np.arange(len(rank))
     members[keep] = relabel[labels]
     found = found[rank]
-    return NmsResult(found[:, :2], np.exp(found[:, 2]), best[rank], members)
+    best = best[rank]
+    keep_mode = _not_inside(found, config.max_inside, window_size)
+    if not keep_mode.all():
+        relabel = np.cumsum(keep_mode) - 1
+        members = np.where(members >= 0, np.where(keep_mode[np.maximum(members, 0)],
+                                                  relabel[np.maximum(members, 0)], -1), -1)
+        found, best = found[keep_mode], best[keep_mode]
+    return NmsResult(found[:, :2], np.exp(found[:, 2]), best, members)
+
+
+def _not_inside(modes: np.ndarray, max_inside: float, window_size: tuple[int, int]
+                ) -> np.ndarray:
+    """Which modes (sorted by decreasing probability) are not mostly inside the window of a
+    more probable, larger one."""
+    keep = np.ones(len(modes), bool)
+    if max_inside >= 1.0 or len(modes) < 2:
+        return keep
+    s = np.exp(modes[:, 2])
+    half = s[:, None] * (np.asarray(window_size, np.float64) / 2)
+    lo, hi = modes[:, :2] - half, modes[:, :2] + half
+    area = (2 * half).prod(axis=1)
+    for i in range(1, len(modes)):
+        bigger = np.flatnonzero(keep[:i] & (s[:i] > s[i]))
+        if bigger.size == 0:
+            continue
+        inter = np.prod(np.maximum(np.minimum(hi[bigger], hi[i]) - np.maximum(lo[bigger], lo[i]),
+                                   0.0), axis=1)
+        keep[i] = not np.any(inter >= max_inside * area[i])
+    return keep

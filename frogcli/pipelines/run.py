@@ -345,7 +345,7 @@ class RunPipeline:
             return Detections(empty, empty, np.zeros(0))
         centres = boxes[:, :2] + boxes[:, 2:] / 2
         result = mean_shift_nms(centres, boxes[:, 3] / window.height, probability,
-                                self.config.nms)
+                                self.config.nms, (window.width, window.height))
         w = result.scales * window.width
         h = result.scales * window.height
         windows = np.column_stack([result.centres[:, 0] - w / 2, result.centres[:, 1] - h / 2,

@@ -651,5 +651,7 @@ def test_shipped_model_beats_the_mean_shape_on_the_sample_faces() -> None:
             errors[fitter].append(_nme(model.fit(image, landmark_box(rec.points), fitter).points,
                                        rec.points))
     mean = {k: float(np.mean(v)) for k, v in errors.items()}
-    assert mean["drmf"] < 0.5 * mean["mean-shape"], mean
-    assert mean["drmf"] < mean["rlms"], mean
+    # 22 faces, inter-pupil NME: shipped (format 7) drmf 6.71 %, rlms 14.05 %, mean shape
+    # 37.0 %; the same model without its refinement stages and RLMS polish 7.23 %
+    assert mean["drmf"] <= 0.070, mean
+    assert mean["drmf"] < 0.6 * mean["rlms"] < 0.3 * mean["mean-shape"], mean

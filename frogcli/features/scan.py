@@ -91,6 +91,11 @@ class LinearWindowScorer:
         self._w = weights.reshape(nx * ny, self.block_dims).T.copy()
         self.bias = float(bias)
 
+    def _parts(self, grid: BlockGrid) -> np.ndarray:
+        """``(nbx, nby, nx * ny)``: every block times every weight block of a window."""
+        nbx, nby = grid.shape
+        return (grid.blocks.reshape(-1, self.block_dims) @ self._w).reshape(nbx, nby, -1)
+
     def score_map(self, grid: BlockGrid) -> np.ndarray:
         """Scores of every window of the grid: ``(nbx - nx + 1, nby - ny + 1)`` float32,
         ``[i, j]`` the window whose first block is ``(i, j)`` (empty when none fits)."""
@@ -99,7 +104,7 @@ class LinearWindowScorer:
         out_x, out_y = nbx - nx + 1, nby - ny + 1
         if out_x <= 0 or out_y <= 0:
             return np.zeros((max(out_x, 0), max(out_y, 0)), np.float32)
-        parts = (grid.blocks.reshape(-1, self.block_dims) @ self._w).reshape(nbx, nby, nx * ny)
+        parts = self._parts(grid)
         out = np.full((out_x, out_y), self.bias, np.float32)
         for i in range(nx):
             for j in range(ny):
@@ -112,21 +117,54 @@ class LinearWindowScorer:
         if bx.size == 0:
             return np.zeros(0, np.float32)
         nbx, nby = grid.shape
-        # A dense map costs a product per block, a gather one per window and block of it:
-        # dense when the windows outnumber half the grid's blocks.
+        # The block products are made once; a window's score gathers one per block.
         if 2 * bx.size >= nbx * nby:
             return self.score_map(grid)[bx, by]
-        desc = grid.descriptors(bx, by, self.window_blocks)
-        return desc @ self._w.T.reshape(-1) + np.float32(self.bias)
+        nx, ny = self.window_blocks
+        parts = self._parts(grid)
+        ii, jj = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        k = (ii * ny + jj).ravel()
+        picked = parts[bx[:, None] + ii.ravel(), by[:, None] + jj.ravel(), k]
+        return picked.sum(axis=1, dtype=np.float32) + np.float32(self.bias)
 
 
-def level_image(image: np.ndarray, scale: float, x0: int, y0: int, x1: int, y1: int
-                ) -> np.ndarray:
+class Octaves:
+    """An image and its successive halvings (``cv2.pyrDown``: a 5×5 Gaussian, then every
+    other pixel): a scale level is resampled from the octave just above it, so the last
+    step shrinks by less than 2 and bilinear resampling does not alias.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8
+    max_scale : float
+        The largest scale that will be asked for (the octaves are all made here, so
+        :meth:`level_image` may be called from several threads).
+    """
+
+    def __init__(self, image: np.ndarray, max_scale: float) -> None:
+        self._levels = [image]
+        while len(self._levels) <= self._octave(max_scale) and min(
+                self._levels[-1].shape[:2]) >= 2:
+            self._levels.append(cv2.pyrDown(self._levels[-1]))
+
+    @staticmethod
+    def _octave(scale: float) -> int:
+        return max(int(np.floor(np.log2(max(scale, 1.0)) + 1e-9)), 0)
+
+    def level_image(self, scale: float, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """:func:`level_image` of the original image, from the nearest larger octave."""
+        octave = min(self._octave(scale), len(self._levels) - 1)
+        return level_image(self._levels[octave], scale / 2 ** octave, x0, y0, x1, y1,
+                           cv2.INTER_LINEAR)
+
+
+def level_image(image: np.ndarray, scale: float, x0: int, y0: int, x1: int, y1: int,
+                interpolation: int | None = None) -> np.ndarray:
     """The part ``[x0, x1) × [y0, y1)`` (level px) of ``image`` scaled by ``1 / scale``.
 
-    The source rectangle is resampled to exactly ``(x1 - x0, y1 - y0)`` px (area averaging
-    when shrinking); rows above the image (``y0 < 0``) replicate the top row, as may columns
-    and rows past the other borders.
+    The source rectangle is resampled to exactly ``(x1 - x0, y1 - y0)`` px (by default area
+    averaging when shrinking, bilinear when enlarging); rows above the image (``y0 < 0``)
+    replicate the top row, as may columns and rows past the other borders.
     """
     h, w = image.shape[:2]
     sx0, sx1 = x0 * scale, x1 * scale
@@ -139,8 +177,9 @@ def level_image(image: np.ndarray, scale: float, x0: int, y0: int, x1: int, y1: 
     cw = round((ix1 - ix0) / scale)
     ch = round((iy1 - iy0) / scale)
     cw, ch = max(1, min(cw, out_w)), max(1, min(ch, out_h))
-    interp = cv2.INTER_AREA if scale > 1 else cv2.INTER_LINEAR
-    small = cv2.resize(crop, (cw, ch), interpolation=interp)
+    if interpolation is None:
+        interpolation = cv2.INTER_AREA if scale > 1 else cv2.INTER_LINEAR
+    small = cv2.resize(crop, (cw, ch), interpolation=interpolation)
     top = min(max(round((iy0 - sy0) / scale), 0), out_h - ch)
     left = min(max(round((ix0 - sx0) / scale), 0), out_w - cw)
     if (cw, ch) == (out_w, out_h):

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from frogcli.features.hog import WindowConvention
-from frogcli.features.scan import BlockGrid, LinearWindowScorer, level_image
+from frogcli.features.scan import BlockGrid, LinearWindowScorer, Octaves
 from frogcli.geometry.rois import RoiGrid
 from frogcli.models.experts import OrientationExperts
 
@@ -51,8 +51,9 @@ def score_roi_windows(image: np.ndarray, grid: RoiGrid, windows: np.ndarray,
     """P(person) of the ROI windows ``windows`` (indices into the grid's windows).
 
     Per scale level, the windows are split into runs along x (a gap of more than a window
-    width starts a new one); each run's bounding rectangle of the level image is made once,
-    its HOG block grid computed once and every window of the run scored on it.
+    width starts a new one); each run's bounding rectangle of the level image is made once
+    (from the image's octave pyramid, :class:`frogcli.features.scan.Octaves`), its HOG
+    block grid computed once and every window of the run scored on it.
 
     Returns
     -------
@@ -78,11 +79,12 @@ def score_roi_windows(image: np.ndarray, grid: RoiGrid, windows: np.ndarray,
     def run_job(job: tuple[np.ndarray, float, int, int, int, int]) -> tuple[np.ndarray,
                                                                               np.ndarray]:
         idx, scale, x0, y0, x1, y1 = job
-        blocks = BlockGrid(level_image(image, scale, x0, y0, x1, y1), scorer.params)
+        blocks = BlockGrid(octaves.level_image(scale, x0, y0, x1, y1), scorer.params)
         bx = (grid.window_x0[windows[idx]] - x0) // stride
         by = (grid.window_y0[windows[idx]] - y0) // stride
         return idx, scorer.score(blocks, bx, by)
 
+    octaves = Octaves(image, max(job[1] for job in jobs))
     results = executor.map(run_job, jobs) if executor is not None else map(run_job, jobs)
     for idx, logit in results:
         out[idx] = _sigmoid(logit)

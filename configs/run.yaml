@@ -5,6 +5,9 @@ threads: 2                # threads scoring the scale levels (1: the main thread
 disparity:                # the matcher (see configs/disparity.yaml for every key)
   method: frog-fast       # frog-fast: half resolution; frog: full resolution, ~5x slower
   max_disparity: 128      # px at full resolution: 2 m at f B = 256 px m
+  frog:
+    fill: false           # holes stay holes: no support there, depths are medians of valid px
+    median: 3
 rois:                     # people standing on the ground plane
   depth_min_m: 2.0
   depth_max_m: 25.0
@@ -32,7 +35,7 @@ nms:                      # mean-shift NMS over (x, y, log scale), weighted by P
   merge_distance: 1.0     # modes closer than this (in bandwidths) are one
   max_inside: 0.7         # drop a mode 70 % inside a stronger, larger one (legs, heads)
 detect:
-  orientation_per_frame: 3   # orientation terms per frame (matched tracks, oldest first)
+  orientation_per_frame: 1   # orientation terms per frame (~100 ms each; new tracks first)
   dense_scale_step: 1.1      # monocular without ground: pyramid factor
   dense_min_height: 96.0     # px, smallest sliding window
   box_aspect: 0.41           # width / height of the reported person box

@@ -56,7 +56,7 @@ from frogcli.features.support import (
     refine_tops,
     support_integrals,
 )
-from frogcli.geometry.disparity import DisparityConfig, compute_disparity
+from frogcli.geometry.disparity import DisparityConfig, FrogConfig, compute_disparity
 from frogcli.geometry.ground import GroundPlane
 from frogcli.geometry.rig import StereoRig
 from frogcli.geometry.rois import RoiConfig, RoiGrid, ground_rois, person_box
@@ -84,8 +84,9 @@ class DetectSection:
     Attributes
     ----------
     orientation_per_frame : int
-        Orientation terms run per frame at most (each ~15-30 ms): on the tracks matched this
-        frame whose orientation is the oldest; the others' weights are predicted by their
+        Orientation terms run per frame at most (the learned patch features cost ~100 ms a
+        window on one core here): on the tracks matched this frame that have never had one,
+        then those whose last is the oldest; the others' weights are predicted by their
         filters. 0: no orientation.
     dense_scale_step : float
         Pyramid factor of the sliding window (monocular, no ground plane).
@@ -97,7 +98,7 @@ class DetectSection:
         Share of the box width (centred) whose disparity gives the stereo position.
     """
 
-    orientation_per_frame: int = 3
+    orientation_per_frame: int = 1
     dense_scale_step: float = 1.1
     dense_min_height: float = 96.0
     box_aspect: float = 0.41
@@ -116,15 +117,17 @@ class RunConfig:
     threads : int
         Threads of the scale-level scoring (1: in the main thread).
     disparity : DisparityConfig
-        The matcher (``frog-fast``: half resolution, ~5x faster than ``frog``).
+        The matcher: ``frog-fast`` (half resolution, ~5x faster than ``frog``) without the
+        hole filling, which the stages do not need (a hole is no support, and a person's
+        depth is a median of valid pixels), and a 3x3 median: a quarter less time.
     rois, support, nms, verify, detect, tracker
         The stages' settings.
     """
 
     fps: float = 10.0
     threads: int = 2
-    disparity: DisparityConfig = field(
-        default_factory=lambda: DisparityConfig(method="frog-fast"))
+    disparity: DisparityConfig = field(default_factory=lambda: DisparityConfig(
+        method="frog-fast", frog=FrogConfig(fill=False, median=3)))
     rois: RoiConfig = field(default_factory=RoiConfig)
     support: SupportConfig = field(default_factory=SupportConfig)
     nms: NmsConfig = field(default_factory=NmsConfig)

@@ -106,6 +106,7 @@ bench: install
 	$(PY) bench/bench_experts.py
 	$(PY) bench/bench_drmf.py --model default
 	$(PY) bench/bench_faces_eval.py
+	$(PY) bench/bench_run.py
 	$(PY) -m pytest -q -m slow
 
 # Rebuild the shipped default models from the shared data (same seed, same weights).

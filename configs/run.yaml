@@ -65,3 +65,5 @@ verify:                      # stereo check of a detection's extent (head at its
   above_band: 0.3
   inner_width: 0.4           # share of the box width (centred) checked
   refine_top: true           # the box top moves to where the pixels of its depth begin
+  max_head_ratio: 0.85       # head width / shoulder width at the depth (columns, signs: ~1)
+  shape_min_height_px: 60.0  # boxes shorter than this skip the head check

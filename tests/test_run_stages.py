@@ -239,3 +239,18 @@ def test_nms_drops_a_part_scored_as_a_smaller_person():
     assert result.members[1] == -1 and result.members[2] >= 0
     keep_all = mean_shift_nms(centres, scales, probs, NmsConfig(max_inside=1.0))
     assert len(keep_all.probability) == 3
+
+
+def test_head_ratio_tells_a_person_from_a_column():
+    """A head narrower than the shoulders gives a small ratio; a column as wide at the top as
+    at the shoulders gives ~1."""
+    from frogcli.features.support import head_ratios
+
+    d = np.zeros((200, 200), np.float32)
+    d[50:62, 45:55] = 20.0    # head: 10 px wide
+    d[62:150, 35:65] = 20.0   # shoulders and body: 30 px wide
+    d[50:150, 135:165] = 20.0  # column: 30 px wide everywhere
+    boxes = np.array([[30.0, 50.0, 40.0, 100.0], [130.0, 50.0, 40.0, 100.0]])
+    ratio = head_ratios(d, boxes, np.full(2, 19.0), np.full(2, 21.0))
+    assert ratio[0] == pytest.approx(10 / 30, abs=0.05)
+    assert ratio[1] == pytest.approx(1.0, abs=0.05)

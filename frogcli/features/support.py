@@ -151,6 +151,14 @@ class VerifyConfig:
         Share of the box width (centred) that is checked.
     refine_top : bool
         Move each box's top to the top of the pixels at its depth (:func:`refine_tops`).
+    max_head_ratio : float
+        Largest width of the object at its depth in the head band (top 10 % of the box)
+        relative to its width at the shoulders (20-40 %): a head is narrower than the
+        shoulders, a column or a sign is not (generated scenes: people 0.35-0.76 for 10-90 %
+        of them, clutter 0.78-1.08; 1 or more: no check). Measured over 1.5 box widths.
+    shape_min_height_px : float
+        The head check needs this box height (px): a far person's head is a few pixels of
+        disparity.
     """
 
     enabled: bool = True
@@ -160,6 +168,8 @@ class VerifyConfig:
     above_band: float = 0.3
     inner_width: float = 0.4
     refine_top: bool = True
+    max_head_ratio: float = 0.85
+    shape_min_height_px: float = 60.0
 
 
 def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
@@ -247,4 +257,35 @@ def refine_tops(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
             continue
         new_w = w * new_h / h
         out[i] = (cx - new_w / 2, top, new_w, new_h)
+    return out
+
+
+def head_ratios(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
+                high: np.ndarray, span: float = 1.5) -> np.ndarray:
+    """Width of each box's object at its depth in the head band (top 10 %) over its width
+    at the shoulders (20-40 % of the height), both as mean pixels per row within ``span``
+    box widths around the box centre.
+
+    Returns
+    -------
+    (N,) float
+        NaN where a band is outside the image or the shoulders have no pixel at the depth.
+    """
+    h_img, w_img = disparity.shape
+    out = np.full(len(boxes), np.nan)
+    for i, (x, y, w, h) in enumerate(np.asarray(boxes, np.float64).reshape(-1, 4)):
+        cx = x + w / 2
+        xa, xb = int(max(cx - span * w / 2, 0)), int(min(cx + span * w / 2 + 1, w_img))
+
+        def width(f0: float, f1: float, i: int = i, y: float = y, h: float = h,
+                  xa: int = xa, xb: int = xb) -> float:
+            ya, yb = int(max(y + f0 * h, 0)), int(min(y + f1 * h, h_img))
+            if xb <= xa or yb <= ya:
+                return float("nan")
+            patch = disparity[ya:yb, xa:xb]
+            return float(((patch >= low[i]) & (patch <= high[i])).sum(axis=1).mean())
+
+        head, shoulders = width(0.0, 0.1), width(0.2, 0.4)
+        if shoulders > 0:
+            out[i] = head / shoulders
     return out

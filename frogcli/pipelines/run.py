@@ -17,9 +17,10 @@ Per frame, in the order the stages run (each a plain function of the frame's dat
 - **NMS** (:func:`frogcli.pipelines.nms.mean_shift_nms`): mean shift over
   ``(x, y, log scale)`` weighted by P(person); a mode keeps its members' largest P.
 - **verify** (:func:`verify`, stereo): a detection's depth is the median disparity of its
-  box's centre; its head band must be at that depth and the band above its head mostly
-  not (poles, columns and walls are taller than people); the box's top moves to where the
-  pixels of its depth begin (the window's scale is a coarse level, the head is exact).
+  box's centre; the box's top moves to where the pixels of its depth begin (the window's
+  scale is a coarse level, the head is exact); the head band must be at that depth, the
+  band above the head mostly not (poles, columns and walls are taller than people), and
+  the head narrower than the shoulders (a column or a sign is as wide at the top).
 - **ground** (:func:`locate`): each detection's floor position from the ground plane at its
   foot point, and from its median disparity.
 - **track** (:class:`frogcli.models.tracker.Tracker`): Kalman filters, gating, Hungarian
@@ -53,6 +54,7 @@ from frogcli.features.support import (
     box_shares,
     disparity_bounds,
     extent_shares,
+    head_ratios,
     refine_tops,
     support_integrals,
 )
@@ -382,6 +384,10 @@ class RunPipeline:
             boxes[known] = refine_tops(disparity, boxes[known], low[known], high[known])
         head, above = extent_shares(disparity, boxes, low, high, cfg)
         bad = known & ((head < cfg.min_head_share) | (above > cfg.max_above_share))
+        if cfg.max_head_ratio < 1:
+            ratio = head_ratios(disparity, boxes, low, high)
+            bad |= known & (boxes[:, 3] >= cfg.shape_min_height_px) & (
+                ratio > cfg.max_head_ratio)
         window = self.experts.window
         detections = Detections(np.array([_window_of(b, window.person_fraction)
                                           for b in boxes]).reshape(-1, 4), boxes,

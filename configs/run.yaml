@@ -40,6 +40,8 @@ detect:
   dense_min_height: 96.0     # px, smallest sliding window
   box_aspect: 0.41           # width / height of the reported person box
   stereo_inner: 0.4          # share of the box width whose median disparity gives depth
+  stereo_rows: [0.1, 0.9]    # rows of the box (from its top) of that median
+  stereo_window: 0.3         # ... of the pixels within 30 % of the feet's disparity on the plane
 tracker:
   gate_probability: 0.99     # chi-square gate, 3 dof
   existence_gain: 0.3        # p <- (1 - g) p + g P(person); missed: p <- (1 - g) p
@@ -67,3 +69,8 @@ verify:                      # stereo check of a detection's extent (head at its
   refine_top: true           # the box top moves to where the pixels of its depth begin
   max_head_ratio: 0.85       # head width / shoulder width at the depth (columns, signs: ~1)
   shape_min_height_px: 60.0  # boxes shorter than this skip the head check
+ground_filter:               # each track's floor position: constant velocity in (X, Z)
+  accel_m_s2: 1.0            # a person's acceleration on the floor (m/s^2)
+  stereo_sigma: 0.02         # a stereo position's error, share of the depth
+  plane_sigma: 0.04          # a ground-plane position's (the feet's row), share of the depth
+  initial_speed_m_s: 1.5

@@ -431,3 +431,43 @@ def test_measurement_model() -> None:
     m = person(300.0, h=120.0, foot=410.0)
     np.testing.assert_allclose(m.z, [300.0, 410.0, 120.0])
     np.testing.assert_allclose(MEASUREMENT_MATRIX @ np.arange(6.0), [0.0, 1.0, 2.0])
+
+
+def test_ground_filter_follows_a_walker_and_its_velocity():
+    """A person walking at (0.5, -1.0) m/s from (1, 10) m, measured with 2 % stereo noise:
+    the filtered position beats the raw measurements and the velocity is found; a coasting
+    frame predicts along it; forget drops dead tracks."""
+    from frogcli.models.tracker import GroundFilter
+
+    rng = np.random.default_rng(0)
+    f = GroundFilter()
+    truth = np.array([1.0, 10.0])
+    v = np.array([0.5, -1.0])
+    raw_err, filt_err = [], []
+    for k in range(30):
+        t = 0.1 * k
+        p = truth + v * t
+        z = p + rng.normal(0, 0.02 * p[1], 2)
+        pos, vel = f.update(7, t, z, stereo=True)
+        if k >= 10:
+            raw_err.append(np.linalg.norm(z - p))
+            filt_err.append(np.linalg.norm(pos - p))
+    assert np.mean(filt_err) < 0.7 * np.mean(raw_err)
+    np.testing.assert_allclose(vel, v, atol=0.25)
+    pos2, _ = f.update(7, 3.0, None, stereo=False)
+    np.testing.assert_allclose(pos2, pos + vel * 0.1, atol=1e-9)
+    assert f.update(8, 0.0, None, stereo=False) is None
+    f.forget({8})
+    assert f.update(7, 3.1, None, stereo=False) is None
+
+
+def test_update_orientation_filters_the_named_track_only():
+    tracker = Tracker()
+    tracker.update([Measurement(np.array([0.0, 0.0, 40.0, 100.0]), 0.9),
+                    Measurement(np.array([300.0, 0.0, 40.0, 100.0]), 0.9)])
+    tracker.update_orientation(2, np.array([0.0, 1.0, 0.0, 0.0]))
+    states = {t.id: t for t in tracker.tracks}
+    assert states[2].orientation_deg == pytest.approx(90.0)
+    np.testing.assert_allclose(states[1].weights, 0.25)
+    with pytest.raises(DataError, match="no live track"):
+        tracker.update_orientation(5, np.array([1.0, 0.0, 0.0, 0.0]))

@@ -65,7 +65,14 @@ from frogcli.geometry.rois import RoiConfig, RoiGrid, ground_rois, person_box
 from frogcli.io.frames import FrameRef
 from frogcli.io.images import read_image
 from frogcli.models.experts import OrientationExperts
-from frogcli.models.tracker import Measurement, Tracker, TrackerConfig, TrackState
+from frogcli.models.tracker import (
+    GroundFilter,
+    GroundFilterConfig,
+    Measurement,
+    Tracker,
+    TrackerConfig,
+    TrackState,
+)
 from frogcli.pipelines.detect import (
     crop_windows,
     dense_windows,
@@ -98,6 +105,14 @@ class DetectSection:
         Width / height of the reported person box.
     stereo_inner : float
         Share of the box width (centred) whose disparity gives the stereo position.
+    stereo_rows : (float, float)
+        The rows (shares of the box height from its top) whose median disparity is the
+        detection's.
+    stereo_window : float
+        That median takes the pixels within a factor ``1 + stereo_window`` of the disparity
+        the plane gives the box's feet, when at least 15 % of them are: an occluded person's
+        box holds the nearer occluder, whose plain median took the person for it (held-out
+        generated sequence: occluded people at 9 m measured at 4.8 m and were rejected).
     """
 
     orientation_per_frame: int = 1
@@ -105,6 +120,8 @@ class DetectSection:
     dense_min_height: float = 96.0
     box_aspect: float = 0.41
     stereo_inner: float = 0.4
+    stereo_rows: tuple[float, float] = (0.1, 0.9)
+    stereo_window: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -122,7 +139,7 @@ class RunConfig:
         The matcher: ``frog-fast`` (half resolution, ~5x faster than ``frog``) without the
         hole filling, which the stages do not need (a hole is no support, and a person's
         depth is a median of valid pixels), and a 3x3 median: a quarter less time.
-    rois, support, nms, verify, detect, tracker
+    rois, support, nms, verify, detect, tracker, ground_filter
         The stages' settings.
     """
 
@@ -136,6 +153,7 @@ class RunConfig:
     verify: VerifyConfig = field(default_factory=VerifyConfig)
     detect: DetectSection = field(default_factory=DetectSection)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    ground_filter: GroundFilterConfig = field(default_factory=GroundFilterConfig)
 
     def __post_init__(self) -> None:
         if self.fps <= 0:
@@ -254,6 +272,7 @@ class RunPipeline:
         self._undistort = self.lens.undistortion_maps() if self.lens is not None else None
         self.scorer = person_scorer(experts)
         self.tracker = Tracker(config.tracker)
+        self.ground_filter = GroundFilter(config.ground_filter)
         self.grid: RoiGrid | None = None
         self._bounds: tuple[np.ndarray, np.ndarray] | None = None
         self._last_orientation: dict[int, int] = {}
@@ -365,16 +384,23 @@ class RunPipeline:
         if disparity is None or plane is None or plane.camera.baseline_m <= 0 or \
                 len(detections.probability) == 0:
             return detections
-        inner = self.config.detect.stereo_inner
-        med = np.array([_median_disparity(disparity, tuple(b), inner)
-                        for b in detections.boxes], np.float64)
+        inner, rows = self.config.detect.stereo_inner, self.config.detect.stereo_rows
+        cam = plane.camera
+        # The depth the feet have on the plane picks the person among nearer occluders.
+        bx = detections.boxes
+        _, z_feet = plane.foot_to_ground(bx[:, 0] + bx[:, 2] / 2, bx[:, 1] + bx[:, 3])
+        expected = np.where(np.isfinite(z_feet) & (z_feet > 0),
+                            cam.focal_px * cam.baseline_m / np.where(z_feet > 0, z_feet, 1.0),
+                            np.nan)
+        med = np.array([_median_disparity(disparity, tuple(b), inner, rows, e,
+                                          self.config.detect.stereo_window)
+                        for b, e in zip(bx, expected, strict=True)], np.float64)
         detections = Detections(detections.windows, detections.boxes, detections.probability,
                                 med)
         cfg = self.config.verify
         known = np.isfinite(med) & (med > 0)
         if not cfg.enabled or not known.any():
             return detections
-        cam = plane.camera
         depth = np.where(known, cam.focal_px * cam.baseline_m / np.where(known, med, 1.0),
                          np.nan)
         low, high = disparity_bounds(np.where(known, depth, 1.0), cam.focal_px,
@@ -428,6 +454,27 @@ class RunPipeline:
         return self.tracker.update([Measurement(b, float(p)) for b, p in
                                     zip(detections.boxes, detections.probability,
                                         strict=True)])
+
+    def filter_ground(self, tracks: list[TrackState], places: list[dict[str, Any]],
+                      timestamp: float) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Each live track's filtered floor position and velocity, from the stereo position
+        of its detection this frame (else the plane's at its feet; coasting: predicted)."""
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        if self.plane is None:
+            return out
+        for t in tracks:
+            position, stereo = None, False
+            if t.detection is not None:
+                place = places[t.detection]
+                if place["ground_stereo"] is not None:
+                    position, stereo = place["ground_stereo"], True
+                elif place["ground"] is not None:
+                    position = place["ground"]
+            found = self.ground_filter.update(t.id, timestamp, position, stereo)
+            if found is not None:
+                out[t.id] = found
+        self.ground_filter.forget({t.id for t in tracks})
+        return out
 
     def orient(self, left: np.ndarray, detections: Detections, tracks: list[TrackState],
                frame: int) -> tuple[dict[int, dict[str, Any]], list[TrackState]]:
@@ -486,7 +533,9 @@ class RunPipeline:
         record["detections"] = [
             self._detection_json(detections, k, places[k], oriented.get(k))
             for k in range(len(detections.probability))]
-        record["tracks"] = [self._track_json(t, detections, places)
+        with _Timer(timings, "ground"):
+            floor = self.filter_ground(tracks, places, data.ref.timestamp)
+        record["tracks"] = [self._track_json(t, places, floor.get(t.id))
                             for t in tracks if t.confirmed]
         record["timings_ms"] = _timings(timings)
         return record
@@ -562,25 +611,21 @@ class RunPipeline:
                 "orientation_pdf": None if orientation is None else [
                     float(v) for v in orientation["orientation_pdf"]]}
 
-    def _track_json(self, track: TrackState, detections: Detections,
-                    places: list[dict[str, Any]]) -> dict[str, Any]:
+    def _track_json(self, track: TrackState, places: list[dict[str, Any]],
+                    floor: tuple[np.ndarray, np.ndarray] | None) -> dict[str, Any]:
         box = np.asarray(track.box, np.float64)
         window = _window_of(box, self.experts.window.person_fraction)
-        place = self.locate(box[None])[0]
-        if track.detection is not None and places[track.detection]["ground_stereo"]:
-            place["ground_stereo"] = places[track.detection]["ground_stereo"]
-            place["depth_m"] = places[track.detection]["depth_m"]
-        velocity = None
-        if self.plane is not None and place["ground"] is not None:
-            x, y, w, h = box
-            vx, vy = track.velocity[0], track.velocity[1]
-            nx, nz = self.plane.foot_to_ground(x + w / 2 + 0.1 * vx, y + h + 0.1 * vy)
-            if np.isfinite(nx) and np.isfinite(nz):
-                velocity = [float((nx - place["ground"][0]) / 0.1),
-                            float((nz - place["ground"][1]) / 0.1)]
+        stereo = None
+        if track.detection is not None:
+            stereo = places[track.detection]["ground_stereo"]
+        ground = velocity = depth = None
+        if floor is not None:
+            ground = [float(v) for v in floor[0]]
+            velocity = [float(v) for v in floor[1]]
+            depth = ground[1]
         return {"id": int(track.id), "box": self._input_box(box),
-                "window": self._input_box(window), **place,
-                "probability": float(track.probability),
+                "window": self._input_box(window), "ground": ground, "ground_stereo": stereo,
+                "depth_m": depth, "probability": float(track.probability),
                 "orientation_deg": float(track.orientation_deg),
                 "orientation_pdf": [float(v) for v in track.pdf],
                 "velocity": velocity, "age": int(track.age)}
@@ -594,19 +639,28 @@ def _window_of(box: np.ndarray, person_fraction: float) -> np.ndarray:
 
 
 def _median_disparity(disparity: np.ndarray, box: tuple[float, float, float, float],
-                      inner: float) -> float | None:
-    """Median valid disparity of the central ``inner`` share of a box's width (rows 10-90 %)."""
+                      inner: float, rows: tuple[float, float],
+                      expected: float = float("nan"), window: float = 0.3) -> float | None:
+    """Median valid disparity of the central ``inner`` share of a box's width, in the
+    ``rows`` (shares of its height from the top); with an ``expected`` disparity, of the
+    pixels within a factor ``1 + window`` (and 1 px) of it when there are enough (a nearer
+    person or object in front of the box is left out), else of all."""
     x, y, w, h = box
     hh, ww = disparity.shape
     cx = x + w / 2
     x0, x1 = int(max(cx - inner * w / 2, 0)), int(min(cx + inner * w / 2 + 1, ww))
-    y0, y1 = int(max(y + 0.1 * h, 0)), int(min(y + 0.9 * h + 1, hh))
+    y0, y1 = int(max(y + rows[0] * h, 0)), int(min(y + rows[1] * h + 1, hh))
     if x1 <= x0 or y1 <= y0:
         return None
     patch = disparity[y0:y1, x0:x1]
     valid = patch[np.isfinite(patch) & (patch > 0)]
     if valid.size < 10:
         return None
+    if np.isfinite(expected) and expected > 0:
+        near = valid[(valid >= expected / (1 + window) - 1) & (valid <= expected * (1 + window)
+                                                                 + 1)]
+        if near.size >= max(10, 0.15 * valid.size):
+            return float(np.median(near))
     return float(np.median(valid))
 
 

@@ -27,9 +27,10 @@ def register(app: typer.Typer) -> None:
                                            "(CSV, plots)."),
         list_kinds: bool = typer.Option(False, "--list-kinds", help="List the dataset kinds "
                                         "and exit."),
-        negatives: Path | None = typer.Option(None, "--negatives", help="Person-free images "
-                                              "to sample negative windows from (person "
-                                              "windows)."),
+        negatives: list[Path] = typer.Option([], "--negatives", help="Folder of person-free "
+                                             "images to sample negative windows from (person "
+                                             "windows); repeatable: each folder is reported "
+                                             "alone and all of them pooled."),
         experts: str | None = typer.Option(None, "--experts", help="Orientation experts "
                                            "artefact, or 'default' (person windows, "
                                            "orientation labels)."),
@@ -69,7 +70,7 @@ def register(app: typer.Typer) -> None:
         if not datasets:
             raise ConfigError("frog eval needs --dataset PATH (see frog eval --help)")
         extra = {
-            "negatives": negatives, "experts": experts, "model": model,
+            "negatives": negatives or None, "experts": experts, "model": model,
             "methods": _split(methods), "max_disparity": max_disparity,
             "fitters": _split(fitters), "init": init, "norm": norm, "points": points,
             "seed": seed, "run": run,

@@ -1,8 +1,9 @@
 """``frog eval`` kinds of the orientation experts.
 
 - ``person-windows``: a folder of person windows (1:2 windows or INRIA 96×160 crops) with
-  ``--negatives`` person-free images: miss rate vs FPPW (PNG, CSV), AUC, miss rate at FPPW
-  1e-2 and 1e-3, side by side with OpenCV's Daimler detector on the same windows.
+  ``--negatives`` person-free images (repeatable: each folder alone, then all pooled): miss
+  rate vs FPPW (PNG, CSV), AUC, miss rate at FPPW 1e-2 and 1e-3, side by side with OpenCV's
+  Daimler detector on the same windows.
 - ``orientation-labels``: a folder with an orientation ``labels.csv``: mean absolute angular
   error of the ML orientation, 4- and 8-class accuracy, confusion matrix image.
 """
@@ -92,40 +93,72 @@ def evaluate_windows(model: OrientationExperts, positives: np.ndarray,
 
 
 def _evaluate_windows(path: Path, options: EvalOptions) -> EvalReport:
-    negatives_dir = options.extra.get("negatives")
-    if negatives_dir is None:
+    negatives = options.extra.get("negatives")
+    if not negatives:
         raise DataError(f"{path} is a folder of person windows: pass --negatives DIR of "
                         "person-free images to sample negative windows from")
+    folders = [Path(n) for n in (negatives if isinstance(negatives, list | tuple)
+                                 else [negatives])]
     model = _load_experts(options, path)
     files = list_images(path)
     pos = np.stack([to_model_window(read_image(p), model.window, name=str(p)) for p in files])
-    images, _ = read_negative_images(Path(negatives_dir))
     seed = int(options.extra.get("seed") or 0)
-    neg = sample_windows(images, DEFAULT_NEGATIVE_WINDOWS, model.window,
-                         np.random.default_rng(seed))
-    ours, peer = evaluate_windows(model, pos, neg)
-    summary: dict = {"kind": WINDOWS_KIND, "dataset": str(path), "negatives": str(negatives_dir),
+    # every folder its own DEFAULT_NEGATIVE_WINDOWS windows; the pooled curve is all of them
+    neg, counts = [], []
+    for k, folder in enumerate(folders):
+        images, _ = read_negative_images(folder)
+        neg.append(sample_windows(images, DEFAULT_NEGATIVE_WINDOWS, model.window,
+                                  np.random.default_rng(seed + k)))
+        counts.append(len(images))
+    ours, peer = evaluate_windows(model, pos, np.concatenate(neg))
+    summary: dict = {"kind": WINDOWS_KIND, "dataset": str(path),
+                     "negatives": str(folders[0]) if len(folders) == 1
+                     else [str(f) for f in folders],
                      "experts": str(options.extra.get("experts")), "n_positives": len(pos),
-                     "n_negatives": len(neg), "seed": seed,
-                     "miss_rate_fppw_1e-2": ours.miss_at(1e-2),
-                     "miss_rate_fppw_1e-3": ours.miss_at(1e-3), "auc": ours.auc()}
-    if peer is not None:
-        summary.update({"daimler_miss_rate_fppw_1e-2": peer.miss_at(1e-2),
-                        "daimler_miss_rate_fppw_1e-3": peer.miss_at(1e-3),
-                        "daimler_auc": peer.auc()})
+                     "n_negatives": sum(len(n) for n in neg), "seed": seed,
+                     **_curve_summary(ours, peer)}
+    rows = [("dataset", str(path)),
+            ("windows", f"{len(pos)} people, {summary['n_negatives']} negative windows from "
+                        f"{sum(counts)} images")]
+    curves = {"all": (ours, peer)}
+    if len(folders) > 1:
+        summary["sources"] = {}
+        for folder, windows, count in zip(folders, neg, counts, strict=True):
+            one = evaluate_windows(model, pos, windows)
+            curves[folder.name] = one
+            summary["sources"][folder.name] = {"negatives": str(folder), "images": count,
+                                               "n_negatives": len(windows),
+                                               **_curve_summary(*one)}
+            rows += _curve_rows(f"{folder.name}: ", *one)
+        rows.append(("pooled", f"{len(folders)} folders"))
+    rows += _curve_rows("", ours, peer)
     written: list[Path] = []
     if options.output is not None:
         with atomic_dir(options.output, options.force) as tmp:
-            _write_curves_csv(tmp / "miss_rate_fppw.csv", ours, peer)
+            _write_curves_csv(tmp / "miss_rate_fppw.csv", curves)
             _plot_curves(tmp / "miss_rate_fppw.png", ours, peer)
         written = [options.output / "miss_rate_fppw.csv", options.output / "miss_rate_fppw.png"]
-    rows = [("dataset", str(path)), ("windows", f"{len(pos)} people, {len(neg)} negative "
-                                                 f"windows from {len(images)} images"),
-            ("miss rate @ FPPW 1e-3", _pct(ours.miss_at(1e-3), peer and peer.miss_at(1e-3))),
-            ("miss rate @ FPPW 1e-2", _pct(ours.miss_at(1e-2), peer and peer.miss_at(1e-2))),
-            ("AUC (1e-4..1e-1)", f"{ours.auc():.4f}"
-                                 + (f" (Daimler {peer.auc():.4f})" if peer else ""))]
     return EvalReport(WINDOWS_KIND, str(path), summary, rows, written)
+
+
+def _curve_summary(ours: MissRateCurve, peer: MissRateCurve | None) -> dict[str, float]:
+    out = {"miss_rate_fppw_1e-2": ours.miss_at(1e-2), "miss_rate_fppw_1e-3": ours.miss_at(1e-3),
+           "auc": ours.auc()}
+    if peer is not None:
+        out.update({"daimler_miss_rate_fppw_1e-2": peer.miss_at(1e-2),
+                    "daimler_miss_rate_fppw_1e-3": peer.miss_at(1e-3),
+                    "daimler_auc": peer.auc()})
+    return out
+
+
+def _curve_rows(prefix: str, ours: MissRateCurve, peer: MissRateCurve | None
+                ) -> list[tuple[str, str]]:
+    return [(f"{prefix}miss rate @ FPPW 1e-3", _pct(ours.miss_at(1e-3),
+                                                     peer and peer.miss_at(1e-3))),
+            (f"{prefix}miss rate @ FPPW 1e-2", _pct(ours.miss_at(1e-2),
+                                                     peer and peer.miss_at(1e-2))),
+            (f"{prefix}AUC (1e-4..1e-1)", f"{ours.auc():.4f}"
+                                          + (f" (Daimler {peer.auc():.4f})" if peer else ""))]
 
 
 def _pct(ours: float, peer: float | None) -> str:
@@ -133,15 +166,20 @@ def _pct(ours: float, peer: float | None) -> str:
                                     else "")
 
 
-def _write_curves_csv(path: Path, ours: MissRateCurve, peer: MissRateCurve | None) -> None:
+def _write_curves_csv(path: Path, curves: dict[str, tuple[MissRateCurve,
+                                                         MissRateCurve | None]]) -> None:
+    """One row per curve point: the negatives (``all``: pooled, else a folder's name), the
+    method, threshold, FPPW and miss rate."""
     with open(path, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["method", "threshold", "fppw", "miss_rate"])
-        for name, curve in (("experts", ours), ("opencv-daimler", peer)):
-            if curve is None:
-                continue
-            for t, f, m in zip(curve.thresholds, curve.fppw, curve.miss_rate, strict=True):
-                writer.writerow([name, f"{t:.6g}", f"{f:.6g}", f"{m:.6g}"])
+        writer.writerow(["method", "threshold", "fppw", "miss_rate", "negatives"])
+        for source, (ours, peer) in curves.items():
+            for name, curve in (("experts", ours), ("opencv-daimler", peer)):
+                if curve is None:
+                    continue
+                for t, f, m in zip(curve.thresholds, curve.fppw, curve.miss_rate,
+                                   strict=True):
+                    writer.writerow([name, f"{t:.6g}", f"{f:.6g}", f"{m:.6g}", source])
 
 
 def _plot_curves(path: Path, ours: MissRateCurve, peer: MissRateCurve | None) -> None:

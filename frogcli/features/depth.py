@@ -49,8 +49,8 @@ def integral_images(depth: np.ndarray, dtype: type = np.float64) -> Integrals:
     depth : (H, W) or (S, H, W) array
         Depth in mm, 0 = none.
     dtype : numpy dtype
-        Of the sums: float64 (images) or int32 (stacks of training patches, exact up to
-        2**31 mm summed).
+        Of the sums: float64 (images) or float32 (stacks of training patches: exact while a
+        patch sums to less than 2**24 mm, e.g. 80 x 80 px up to 2.6 m).
 
     Returns
     -------
@@ -61,7 +61,7 @@ def integral_images(depth: np.ndarray, dtype: type = np.float64) -> Integrals:
         depth = depth[None]
     s, h, w = depth.shape
     out_d = np.zeros((s, h + 1, w + 1), dtype=dtype)
-    out_c = np.zeros((s, h + 1, w + 1), dtype=np.int32 if dtype != np.float64 else dtype)
+    out_c = np.zeros((s, h + 1, w + 1), dtype=dtype)
     np.cumsum(np.cumsum(depth, axis=1, dtype=dtype), axis=2, out=out_d[:, 1:, 1:])
     np.cumsum(np.cumsum(depth > 0, axis=1, dtype=out_c.dtype), axis=2, out=out_c[:, 1:, 1:])
     return Integrals(out_d, out_c)
@@ -98,7 +98,7 @@ def rect_sums(table: np.ndarray, source: np.ndarray, y0: np.ndarray, x0: np.ndar
     return total
 
 
-def test_values(integrals: Integrals, source: np.ndarray, y0: np.ndarray, x0: np.ndarray,
+def rect_pair_values(integrals: Integrals, source: np.ndarray, y0: np.ndarray, x0: np.ndarray,
                 rects: np.ndarray) -> np.ndarray:
     """The rectangle-pair test values: mean depth of rectangle 1 − rectangle 2 (µm).
 
@@ -150,9 +150,9 @@ def corner_offsets(rects: np.ndarray, row_stride: int) -> np.ndarray:
     return corners.reshape(-1, 8)
 
 
-def test_values_at(depth_flat: np.ndarray, count_flat: np.ndarray, base: np.ndarray,
+def rect_pair_values_at(depth_flat: np.ndarray, count_flat: np.ndarray, base: np.ndarray,
                    offsets: np.ndarray) -> np.ndarray:
-    """:func:`test_values` from precomputed corners (the inference fast path).
+    """:func:`rect_pair_values` from precomputed corners (the inference fast path).
 
     Parameters
     ----------
@@ -175,3 +175,44 @@ def test_values_at(depth_flat: np.ndarray, count_flat: np.ndarray, base: np.ndar
     n1 = n[:, 3] - n[:, 1] - n[:, 2] + n[:, 0]
     n2 = n[:, 7] - n[:, 5] - n[:, 6] + n[:, 4]
     return DEPTH_SCALE * (s1 / np.maximum(n1, 1.0) - s2 / np.maximum(n2, 1.0))
+
+
+def pair_test_matrix(integrals: Integrals, sources: np.ndarray, rects: np.ndarray,
+                     max_elements: int = 4_000_000) -> np.ndarray:
+    """Every test on every patch of a stack: the training path.
+
+    Parameters
+    ----------
+    integrals : Integrals
+        A stack of patch integrals (S, P+1, P+1); each patch's corner is (0, 0).
+    sources : (n,) int
+        Patches of the stack.
+    rects : (K, 8) int
+        The tests' rectangle pairs.
+    max_elements : int
+        Look-ups per chunk of patches (bounds the memory).
+
+    Returns
+    -------
+    (n, K) test values (µm) in the integrals' precision (float32 for patch stacks),
+    equal to :func:`rect_pair_values` up to rounding.
+    """
+    h1, w1 = integrals.depth.shape[1], integrals.depth.shape[2]
+    offsets = corner_offsets(rects, w1)                        # (K, 8)
+    depth_flat = integrals.depth.reshape(-1)
+    count_flat = integrals.count.reshape(-1)
+    base = np.asarray(sources, np.int64) * (h1 * w1)
+    out = np.empty((base.size, offsets.shape[0]), dtype=depth_flat.dtype)
+    step = max(1, max_elements // (8 * offsets.shape[0]))
+    for start in range(0, base.size, step):
+        idx = base[start:start + step, None, None] + offsets[None]
+        s = depth_flat[idx]
+        n = count_flat[idx]
+        s1 = s[..., 3] - s[..., 1] - s[..., 2] + s[..., 0]
+        s2 = s[..., 7] - s[..., 5] - s[..., 6] + s[..., 4]
+        n1 = n[..., 3] - n[..., 1] - n[..., 2] + n[..., 0]
+        n2 = n[..., 7] - n[..., 5] - n[..., 6] + n[..., 4]
+        one = n.dtype.type(1)
+        out[start:start + step] = (s1 / np.maximum(n1, one) - s2 / np.maximum(n2, one)) \
+            * n.dtype.type(DEPTH_SCALE)
+    return out

@@ -37,7 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
-from frogcli.features.depth import Integrals, corner_offsets, test_values, test_values_at
+from frogcli.features.depth import (
+    Integrals,
+    corner_offsets,
+    integral_images,
+    pair_test_matrix,
+    rect_pair_values_at,
+)
 from frogcli.io.artefacts import Artefact, read_artefact, resolve_model_path, write_artefact
 
 FOREST_FORMAT = "headpose-forest"
@@ -46,6 +52,7 @@ DEFAULT_FILE = "headpose-default.h5"
 _FIX = "train one with frog train-headpose"
 WEIGHTINGS = ("interleaved", "linear", "exponential")
 _REG_EPS = 1.0  # mm² / deg² added to covariances: a side with one patch stays finite
+_MASK_BUDGET = 16_000_000  # split-mask elements evaluated at once (float32: 64 MB)
 
 
 @dataclass(frozen=True)
@@ -79,7 +86,7 @@ class ForestConfig:
     min_samples: int = 20
     patch: int = 80
     max_rect: int = 40
-    n_tests: int = 300
+    n_tests: int = 200
     n_thresholds: int = 8
     weighting: str = "linear"
     alpha: float = 1.0
@@ -211,7 +218,7 @@ class HeadPoseForest:
         active = np.flatnonzero(self.left_[flat] >= 0)
         while active.size:
             nodes = flat[active]
-            values = test_values_at(depth_flat, count_flat, base[pflat[active]],
+            values = rect_pair_values_at(depth_flat, count_flat, base[pflat[active]],
                                     offsets[nodes])
             nxt = np.where(values > self.threshold_[nodes], self._go_right[nodes],
                            self._go_left[nodes])
@@ -473,9 +480,12 @@ def _logdet3(n: np.ndarray, s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
     """log|cov| of 3-vectors from their count (K,), sums (K, 3) and outer sums (K, 3, 3)."""
     safe = np.maximum(n, 1.0)[:, None, None]
     mean = s1[:, :, None] / safe
-    cov = s2 / safe - mean @ mean.transpose(0, 2, 1) + _REG_EPS * np.eye(3)
-    sign, logdet = np.linalg.slogdet(cov)
-    return np.where(sign > 0, logdet, np.log(_REG_EPS) * 3)
+    c = s2 / safe - mean @ mean.transpose(0, 2, 1) + _REG_EPS * np.eye(3)
+    # closed-form 3x3 determinant: far cheaper than LAPACK on many tiny matrices
+    det = (c[:, 0, 0] * (c[:, 1, 1] * c[:, 2, 2] - c[:, 1, 2] * c[:, 2, 1])
+           - c[:, 0, 1] * (c[:, 1, 0] * c[:, 2, 2] - c[:, 1, 2] * c[:, 2, 0])
+           + c[:, 0, 2] * (c[:, 1, 0] * c[:, 2, 1] - c[:, 1, 1] * c[:, 2, 0]))
+    return np.log(np.maximum(det, _REG_EPS ** 3))
 
 
 def regression_entropy(n: np.ndarray, s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
@@ -557,9 +567,10 @@ def objective(u_c: np.ndarray, u_r: np.ndarray, p_head: float, depth: int,
     """
     if cfg.weighting == "interleaved":
         return u_r if regression_node else u_c
-    if cfg.weighting == "linear":
-        return u_c + cfg.alpha * max(p_head - cfg.t_p, 0.0) * u_r
-    return u_c + (1.0 - np.exp(-depth / cfg.lam)) * u_r
+    weight = (cfg.alpha * max(p_head - cfg.t_p, 0.0) if cfg.weighting == "linear"
+              else 1.0 - np.exp(-depth / cfg.lam))
+    with np.errstate(invalid="ignore"):  # -inf (an empty side) times 0
+        return u_c + weight * u_r
 
 
 def _random_rects(rng: np.random.Generator, count: int, cfg: ForestConfig) -> np.ndarray:
@@ -591,7 +602,6 @@ def _grow(chosen: np.ndarray, patches: PatchSet, labels: np.ndarray, cfg: Forest
           rng: np.random.Generator, nodes: dict[str, list], leaves: dict[str, list],
           done: list[int], total: int, progress: Callable[[int, int], None] | None) -> None:
     """Grow one tree depth-first (pre-order rows) from the patches ``chosen``."""
-    zero = np.zeros(1, np.int64)
     stack: list[tuple[np.ndarray, int, int, bool]] = [(chosen, 0, -1, False)]
     while stack:
         idx, depth, parent, is_right = stack.pop()
@@ -604,14 +614,19 @@ def _grow(chosen: np.ndarray, patches: PatchSet, labels: np.ndarray, cfg: Forest
         split = None
         if depth < cfg.max_depth and idx.size >= cfg.min_samples and head.any():
             rects = _random_rects(rng, cfg.n_tests, cfg)
-            values = test_values(patches.integrals, idx[:, None], zero, zero, rects[None])
+            values = pair_test_matrix(patches.integrals, idx, rects)       # (n, K)
             picks = rng.integers(0, idx.size, size=(cfg.n_thresholds, cfg.n_tests))
             thresholds = values[picks, np.arange(cfg.n_tests)[None, :]]       # (T, K)
             p_head = float(head.mean())
             regression_node = bool(rng.random() < 0.5)
-            score = np.stack([objective(*split_gains(values > th, head, labels[idx]),
-                                        p_head, depth, cfg, regression_node)
-                              for th in thresholds])
+            # thresholds evaluated together, in chunks that keep the masks under ~64 MB
+            per = max(1, min(cfg.n_thresholds, _MASK_BUDGET // (idx.size * cfg.n_tests)))
+            score = np.concatenate([
+                objective(*split_gains((values[:, None, :] > thresholds[None, t:t + per])
+                                       .reshape(idx.size, -1), head, labels[idx]),
+                          p_head, depth, cfg, regression_node)
+                for t in range(0, cfg.n_thresholds, per)]).reshape(cfg.n_thresholds, -1)
+            score[np.isnan(score)] = -np.inf       # an empty side: -inf gains times 0
             t, k = np.unravel_index(int(np.argmax(score)), score.shape)
             if np.isfinite(score[t, k]):
                 split = (rects[k], float(thresholds[t, k]), values[:, k] > thresholds[t, k])
@@ -632,3 +647,72 @@ def _grow(chosen: np.ndarray, patches: PatchSet, labels: np.ndarray, cfg: Forest
         # Pushed right first so the left subtree is grown (and numbered) first.
         stack.append((idx[right], depth + 1, row, True))
         stack.append((idx[~right], depth + 1, row, False))
+
+
+# --- training patches -------------------------------------------------------------------
+
+def sample_patches(depth: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                   center_mm: np.ndarray, angles_deg: np.ndarray,
+                   head_mask: np.ndarray | None, rng: np.random.Generator, n_head: int,
+                   n_other: int, patch: int = 80, max_depth_mm: float = 1300.0,
+                   head_radius_mm: float = 100.0) -> PatchSet:
+    """Random training patches of one frame, preprocessed as at inference.
+
+    Depth at or beyond ``max_depth_mm`` is dropped; a patch lies inside the image, its
+    centre pixel has depth and more than a tenth of its pixels do (the inference rule).
+
+    Parameters
+    ----------
+    depth : (H, W) uint16
+        Depth (mm).
+    fx, fy, cx, cy : float
+        Intrinsics (px).
+    center_mm, angles_deg : (3,) float
+        Head centre (mm) and pitch, yaw, roll (deg).
+    head_mask : (H, W) bool or None
+        Head pixels; None: a pixel is head when its 3-D point is within ``head_radius_mm``
+        of the head centre (real frames have no mask).
+    n_head, n_other : int
+        Patches wanted with the centre on the head and elsewhere (fewer when the frame has
+        fewer candidates).
+
+    Returns
+    -------
+    PatchSet of ``<= n_head + n_other`` patches.
+    """
+    z = depth.astype(np.float64)
+    z[(z <= 0) | (z >= max_depth_mm)] = 0
+    h, w = z.shape
+    half = patch // 2
+    v, u = np.mgrid[0:h, 0:w]
+    inside = (v >= half) & (v < h - (patch - half)) & (u >= half) & (u < w - (patch - half))
+    valid = inside & (z > 0)
+    pts = np.stack([z * (u - cx) / fx, z * (v - cy) / fy, z], axis=-1)
+    if head_mask is None:
+        head_mask = np.linalg.norm(pts - center_mm, axis=-1) < head_radius_mm
+    picks = []
+    for want, mask in ((n_head, valid & head_mask), (n_other, valid & ~head_mask)):
+        cand = np.flatnonzero(mask)
+        if cand.size and want > 0:
+            picks.append(rng.choice(cand, size=min(want, cand.size), replace=False))
+    flat = np.concatenate(picks) if picks else np.zeros(0, np.int64)
+    pv, pu = np.divmod(flat, w)
+    crops = np.stack([z[a - half:a - half + patch, b - half:b - half + patch]
+                      for a, b in zip(pv, pu, strict=True)]) if flat.size else \
+        np.zeros((0, patch, patch))
+    enough = (crops > 0).sum(axis=(1, 2)) > (patch * patch) // 10
+    crops, pv, pu = crops[enough], pv[enough], pu[enough]
+    is_head = head_mask[pv, pu]
+    offsets = np.asarray(center_mm, np.float64) - pts[pv, pu]
+    angles = np.broadcast_to(np.asarray(angles_deg, np.float64), offsets.shape).copy()
+    return PatchSet(integral_images(crops.astype(np.float32), dtype=np.float32), is_head,
+                    offsets, angles)
+
+
+def concat_patches(sets: list[PatchSet]) -> PatchSet:
+    """One PatchSet of several (same patch size)."""
+    return PatchSet(Integrals(np.concatenate([s.integrals.depth for s in sets]),
+                              np.concatenate([s.integrals.count for s in sets])),
+                    np.concatenate([s.is_head for s in sets]),
+                    np.concatenate([s.offsets for s in sets]),
+                    np.concatenate([s.angles for s in sets]))

@@ -168,5 +168,5 @@ def _load_builtin_kinds() -> None:
     # folders (images with landmark files) before bare window folders.
     import importlib
 
-    for name in ("tracking", "calibration", "faces", "stereo", "windows"):
+    for name in ("headpose", "tracking", "calibration", "faces", "stereo", "windows"):
         importlib.import_module(f"frogcli.evaluation.{name}")

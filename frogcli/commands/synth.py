@@ -91,3 +91,45 @@ def register(app: typer.Typer) -> None:
                      f"({info.counted_boxes} counted), {low}-{high} in view (mean {mean:.1f}), "
                      f"{100 * info.occlusion_frame_share:.0f} % of frames with a partial "
                      f"occlusion, {info.ms_per_frame:.0f} ms per frame")
+    _register_headpose(synth, handle_errors)
+
+
+def _register_headpose(synth: typer.Typer, handle_errors) -> None:
+    """``frog synth headpose``: rendered Kinect depth frames of a head, in the Biwi format."""
+
+    @synth.command("headpose")
+    @handle_errors
+    def headpose(
+        output: Path = typer.Option(..., "-o", "--output", help="Folder to write (Biwi "
+                                    "format: frame_NNNNN_depth.bin, frame_NNNNN_pose.txt, "
+                                    "depth.cal, provenance.json)."),
+        frames: int = typer.Option(..., "--frames", help="Number of frames.", min=1),
+        seed: int = typer.Option(..., "--seed", help="Seed: the same seed, the same frames."),
+        template: Path | None = typer.Option(None, "--template", help="Head mesh (.obj, mm; "
+                                             "default: headpose/biwi-01-template.obj of the "
+                                             "shared data).", dir_okay=False),
+        config_file: Path | None = ConfigOption,
+        overrides: list[str] = SetOption,
+        force: bool = ForceOption,
+        json_out: bool = JsonOption,
+        quiet: bool = QuietOption,
+    ) -> None:
+        """Render depth frames of a head at random poses with a torso, clutter and Kinect
+        noise, holes and quantisation; the truth is written as Biwi _pose.txt files.
+
+        Settings are the synth section of configs/headpose.yaml (--set synth.yaw_deg=50).
+
+        Example: frog synth headpose -o renders --frames 200 --seed 1
+        """
+        from frogcli.pipelines.headpose import TrainHeadPoseConfig
+        from frogcli.synth.depth_heads import write_depth_heads
+
+        console.set_quiet(quiet or json_out)
+        config = load_config(TrainHeadPoseConfig, "headpose", config_file, overrides)
+        with console.progress("rendering", frames) as bar:
+            info = write_depth_heads(output, frames, seed, template, config.synth, force, bar)
+        if json_out:
+            console.print_json({**dataclasses.asdict(info), "path": str(info.path)})
+            return
+        console.info(f"wrote {info.frames} depth frames (640x480, Biwi format) to "
+                     f"{info.path}, {info.ms_per_frame:.0f} ms per frame")

@@ -38,11 +38,11 @@ import numpy as np
 
 from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.depth import (
+    DEPTH_SCALE,
     Integrals,
     corner_offsets,
     integral_images,
     pair_test_matrix,
-    rect_pair_values_at,
 )
 from frogcli.io.artefacts import Artefact, read_artefact, resolve_model_path, write_artefact
 
@@ -187,7 +187,8 @@ class HeadPoseForest:
     # --- inference ------------------------------------------------------------------------
 
     def apply(self, integrals: Integrals, y0: np.ndarray, x0: np.ndarray,
-              source: np.ndarray | int = 0) -> np.ndarray:
+              source: np.ndarray | int = 0, trees: np.ndarray | None = None,
+              table: np.ndarray | None = None) -> np.ndarray:
         """The leaf each patch reaches in each tree.
 
         Parameters
@@ -198,33 +199,50 @@ class HeadPoseForest:
             Top-left corners of the patches (px).
         source : int or (P,) int
             Image of the stack each patch is in.
+        trees : (T',) int, optional
+            Only these trees (default all).
+        table : ndarray, optional
+            ``lookup_table(integrals)``, when several calls share the integrals.
 
         Returns
         -------
-        (P, T) int32 leaf rows (index ``p_head_``, ``mean_``, ...).
+        (P, T') int32 leaf rows (index ``p_head_``, ``mean_``, ...).
         """
         self._check_fitted()
+        roots = self.roots_ if trees is None else self.roots_[np.asarray(trees)]
         y0 = np.asarray(y0, np.int64)
         x0 = np.asarray(x0, np.int64)
         h1, w1 = integrals.depth.shape[1], integrals.depth.shape[2]
         src = np.broadcast_to(np.asarray(source, np.int64), y0.shape)
         base = src * (h1 * w1) + y0 * w1 + x0
         offsets = self._offsets(w1)
-        depth_flat = integrals.depth.reshape(-1).astype(np.float64, copy=False)
-        count_flat = integrals.count.reshape(-1).astype(np.float64, copy=False)
-        n_trees = self.roots_.shape[0]
-        flat = np.tile(self.roots_, y0.shape[0])              # patch-major, then tree
-        pflat = np.repeat(np.arange(y0.shape[0]), n_trees)
+        if table is None:
+            table = self.lookup_table(integrals)
+        flat = np.tile(roots, y0.shape[0])                    # patch-major, then tree
+        pbase = np.repeat(base, roots.shape[0])
         active = np.flatnonzero(self.left_[flat] >= 0)
         while active.size:
             nodes = flat[active]
-            values = rect_pair_values_at(depth_flat, count_flat, base[pflat[active]],
-                                    offsets[nodes])
-            nxt = np.where(values > self.threshold_[nodes], self._go_right[nodes],
-                           self._go_left[nodes])
+            idx = np.take(offsets, nodes, axis=0)
+            idx += pbase[active][:, None]
+            g = np.take(table, idx)
+            s1 = g[:, 3] - g[:, 1] - g[:, 2] + g[:, 0]
+            s2 = g[:, 7] - g[:, 5] - g[:, 6] + g[:, 4]
+            values = DEPTH_SCALE * (s1.real / np.maximum(s1.imag, 1.0)
+                                    - s2.real / np.maximum(s2.imag, 1.0))
+            right = values > self.threshold_[nodes]
+            nxt = np.where(right, self._go_right[nodes], self._go_left[nodes])
             flat[active] = nxt
             active = active[self.left_[nxt] >= 0]
-        return self.leaf_[flat].reshape(y0.shape[0], n_trees)
+        return self.leaf_[flat].reshape(y0.shape[0], roots.shape[0])
+
+    @staticmethod
+    def lookup_table(integrals: Integrals) -> np.ndarray:
+        """Depth sums + 1j * valid counts, raveled: one gather gives both."""
+        table = np.empty(integrals.depth.size, np.complex128)
+        table.real = integrals.depth.reshape(-1)
+        table.imag = integrals.count.reshape(-1)
+        return table
 
     def _offsets(self, row_stride: int) -> np.ndarray:
         # Corner offsets of every node's tests for integral images of this row length,

@@ -9,7 +9,9 @@ trees), so that his forest run here gives his numbers:
 2. patches of the forest's size start at every ``stride`` px inside the bounding box of the
    valid pixels (grown by half a patch), and are kept when their centre pixel has depth and
    more than a tenth of their pixels do;
-3. all patches go through all trees together (:meth:`HeadPoseForest.apply`);
+3. all patches go through the trees together (:meth:`HeadPoseForest.apply`), a group of
+   trees at a time, dropping the patches whose mean ``p(head)`` can no longer reach the
+   voting threshold (exact: the votes are those of every tree on every patch);
 4. a patch votes when the mean ``p(head)`` of its leaves is at least
    ``mean_prob_threshold``; each of its leaves with ``p(head) >= prob_threshold`` and
    offset-covariance trace below ``max_variance`` (mm²) casts one vote: the patch centre's
@@ -26,16 +28,18 @@ trees), so that his forest run here gives his numbers:
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
-from frogcli.features.depth import integral_images, patch_valid_counts
+from frogcli.features.depth import Integrals, patch_valid_counts
 from frogcli.io.biwi import (
     KINECT,
     DepthIntrinsics,
@@ -154,14 +158,6 @@ class FrameEstimate:
     timings_ms: dict[str, float] = field(default_factory=dict)
 
 
-def points_3d(depth: np.ndarray, intr: DepthIntrinsics, max_depth_mm: float) -> np.ndarray:
-    """The (H, W, 3) float32 points (mm) of a depth image; 0 where there is no depth."""
-    z = depth.astype(np.float32)
-    z[(z <= 0) | (z >= max_depth_mm)] = 0
-    v, u = np.mgrid[0:depth.shape[0], 0:depth.shape[1]].astype(np.float32)
-    return np.stack([z * (u - intr.cx) / intr.fx, z * (v - intr.cy) / intr.fy, z], axis=2)
-
-
 def patch_grid(z: np.ndarray, width: int, height: int, stride: int
                ) -> tuple[np.ndarray, np.ndarray]:
     """Top-left corners ``(y0, x0)`` of the candidate patches (Fanelli's bounding box)."""
@@ -206,18 +202,22 @@ def estimate_head_pose(depth: np.ndarray, intr: DepthIntrinsics, forest: HeadPos
     t0 = time.perf_counter()
     depth = check_depth_image(depth, "depth frame")
     pw, ph = forest.patch_size
-    xyz = points_3d(depth, intr, cfg.max_depth_mm)
-    z = xyz[..., 2]
-    integrals = integral_images(z.astype(np.float64))
+    z = depth.astype(np.float64)
+    z[z >= cfg.max_depth_mm] = 0
+    integrals = Integrals(cv2.integral(z)[None], cv2.integral((z > 0).astype(np.uint8),
+                                                              sdepth=cv2.CV_64F)[None])
     y0, x0 = patch_grid(z, pw, ph, cfg.stride)
     keep = z[y0 + ph // 2, x0 + pw // 2] > 0
     y0, x0 = y0[keep], x0[keep]
     keep = patch_valid_counts(integrals, y0, x0, pw, ph) > (pw * ph) // 10
     y0, x0 = y0[keep], x0[keep]
     t1 = time.perf_counter()
-    leaves = forest.apply(integrals, y0, x0)                         # (P, T)
+    patch, leaves = _cascade(forest, integrals, y0, x0, cfg.mean_prob_threshold)
     t2 = time.perf_counter()
-    votes, traces = cast_votes(leaves, forest, xyz[y0 + ph // 2, x0 + pw // 2], cfg)
+    cv, cu = y0[patch] + ph // 2, x0[patch] + pw // 2
+    zc = z[cv, cu]
+    centres = np.stack([zc * (cu - intr.cx) / intr.fx, zc * (cv - intr.cy) / intr.fy, zc], 1)
+    votes, traces = cast_votes(leaves, forest, centres.astype(np.float32), cfg)
     t3 = time.perf_counter()
     heads = find_heads(votes, traces, forest.n_trees, cfg)
     t4 = time.perf_counter()
@@ -225,6 +225,41 @@ def estimate_head_pose(depth: np.ndarray, intr: DepthIntrinsics, forest: HeadPos
           "total": t4 - t0}
     return FrameEstimate(heads, int(y0.size), int(votes.shape[0]),
                          {k: 1000.0 * v for k, v in ms.items()})
+
+
+def _cascade(forest: HeadPoseForest, integrals: Integrals, y0: np.ndarray, x0: np.ndarray,
+             mean_prob: float) -> tuple[np.ndarray, np.ndarray]:
+    """Leaves of the patches that can still vote, trees group by group.
+
+    A patch votes only when its leaves' mean ``p(head)`` over the T trees reaches
+    ``mean_prob``; after k trees with sum S it can reach at most ``(S + T - k) / T``, so it
+    is dropped as soon as that is below (it cannot vote): the votes are exactly those of
+    running every tree on every patch, for a fraction of the work (most patches are not on
+    a head).
+
+    Returns
+    -------
+    patch : (P',) int
+        Surviving patches (indices into ``y0``), in order.
+    leaves : (P', T) int
+        Their leaves.
+    """
+    n_trees = forest.n_trees
+    patch = np.arange(y0.size)
+    leaves = np.zeros((y0.size, n_trees), np.int32)
+    total = np.zeros(y0.size)
+    need = mean_prob * n_trees - 1e-9
+    table = forest.lookup_table(integrals)
+    # trees in groups (2, 3, the rest): fewer numpy calls than one tree at a time, and
+    # most patches are dropped after the first group
+    bounds = sorted({0, min(2, n_trees), min(5, n_trees), n_trees})
+    for lo, hi in itertools.pairwise(bounds):
+        got = forest.apply(integrals, y0[patch], x0[patch], trees=np.arange(lo, hi),
+                           table=table)
+        leaves[patch, lo:hi] = got
+        total[patch] += forest.p_head_[got].sum(axis=1)
+        patch = patch[total[patch] + (n_trees - hi) >= need]
+    return patch, leaves[patch]
 
 
 def cast_votes(leaves: np.ndarray, forest: HeadPoseForest, centres: np.ndarray,
@@ -257,31 +292,49 @@ def cast_votes(leaves: np.ndarray, forest: HeadPoseForest, centres: np.ndarray,
 
 def _cluster_votes(votes: np.ndarray, radius2: float, max_clusters: int) -> list[np.ndarray]:
     """Fanelli's greedy clustering: first cluster within the radius, means every 10 votes."""
-    means = np.zeros((max_clusters, 3))
-    sums = np.zeros((max_clusters, 3))
-    counts = np.zeros(max_clusters, np.int64)
+    means: list[list[float]] = []
+    sums: list[list[float]] = []
     members: list[list[int]] = []
-    n = 0
-    for i, point in enumerate(votes[:, :3]):
-        if n:
-            d2 = ((means[:n] - point) ** 2).sum(axis=1)
-            hit = np.flatnonzero(d2 < radius2)
+    # plain floats: a few hundred votes and clusters, where numpy calls would dominate
+    for i, (x, y, z) in enumerate(votes[:, :3].tolist()):
+        for c, (mx, my, mz) in enumerate(means):
+            if (x - mx) ** 2 + (y - my) ** 2 + (z - mz) ** 2 < radius2:
+                members[c].append(i)
+                sums[c] = [sums[c][0] + x, sums[c][1] + y, sums[c][2] + z]
+                break
         else:
-            hit = np.zeros(0, np.int64)
-        if hit.size:
-            c = int(hit[0])
-            members[c].append(i)
-            sums[c] += point
-            counts[c] += 1
-        elif n < max_clusters:
-            members.append([i])
-            means[n] = point
-            sums[n] = point
-            counts[n] = 1
-            n += 1
-        if i % 10 == 0 and n:
-            means[:n] = sums[:n] / counts[:n, None]
+            if len(means) < max_clusters:
+                members.append([i])
+                means.append([x, y, z])
+                sums.append([x, y, z])
+        if i % 10 == 0:
+            means = [[v / len(m) for v in s] for s, m in zip(sums, members, strict=True)]
     return [np.array(m, np.int64) for m in members]
+
+
+def _mean_shift(points: np.ndarray, starts: np.ndarray, radius2: float,
+                iterations: int) -> np.ndarray:
+    """Mean shift of several starts at once; returns each start's final window (S, n) bool.
+
+    A start stops when it moves less than 1 mm; its window is the one its last mean was
+    computed from (as the original).
+    """
+    centre = starts.copy()
+    inside = np.zeros((starts.shape[0], points.shape[0]), bool)
+    running = np.ones(starts.shape[0], bool)
+    for _ in range(iterations):
+        d2 = ((points[None, :, :] - centre[running, None, :]) ** 2).sum(-1)
+        win = d2 < radius2
+        inside[running] = win
+        count = win.sum(1)
+        new = (win.astype(np.float64) @ points) / np.maximum(count, 1)[:, None]
+        moved2 = ((new - centre[running]) ** 2).sum(1)
+        centre[running] = new
+        idx = np.flatnonzero(running)
+        running[idx[moved2 < 1]] = False
+        if not running.any():
+            break
+    return inside
 
 
 class _OpenCvRng:
@@ -335,21 +388,14 @@ def find_heads(votes: np.ndarray, traces: np.ndarray, n_trees: int,
     for members in clusters:
         points = votes[members, :3]
         seeds = rng.uniform_ints(cfg.ms_seeds, members.size)
-        best: np.ndarray | None = None
-        for s, seed in enumerate(seeds):
-            centre = points.mean(axis=0) if s == 0 else points[seed]
-            inside = np.zeros(members.size, bool)
-            for _ in range(cfg.ms_iterations):
-                inside = ((points - centre) ** 2).sum(axis=1) < ms_radius2
-                new = points[inside].mean(axis=0) if inside.any() else np.zeros(3)
-                moved2 = float(((new - centre) ** 2).sum())
-                centre = new
-                if moved2 < 1:
-                    break
-            # ties keep the later seed, as the original's ascending sort then last element
-            if best is None or inside.sum() >= best.size:
-                best = members[inside]
-        refined.append(best)
+        starts = points[seeds]
+        starts[0] = points.mean(axis=0)      # the first start is the cluster's mean
+        inside = _mean_shift(points, starts, ms_radius2, cfg.ms_iterations)
+        # the largest window wins; ties keep the later start (the original's ascending
+        # sort, then its last element)
+        sizes = inside.sum(1)
+        best = len(sizes) - 1 - int(np.argmax(sizes[::-1]))
+        refined.append(members[inside[best]])
     threshold = int(np.rint(cfg.head_threshold * n_trees / cfg.stride ** 2))
     order = sorted(range(len(refined)), key=lambda c: refined[c].size, reverse=True)
     heads = []
@@ -505,8 +551,6 @@ def run_frames(frames: list[DepthFrame], forests: dict[str, HeadPoseForest],
 
 def encode_png(image: np.ndarray) -> bytes:
     """PNG bytes of an image (kept in memory until an output folder is written)."""
-    import cv2
-
     ok, data = cv2.imencode(".png", image)
     if not ok:
         raise DataError("cannot encode an annotated frame as PNG")
@@ -517,8 +561,6 @@ def draw_head_axes(depth: np.ndarray, intr: DepthIntrinsics, heads: list[HeadEst
                    max_depth_mm: float = 1300.0) -> np.ndarray:
     """A BGR picture of ``depth`` (near = bright) with each head's axes (x red, y green,
     z blue, 100 mm) and centre."""
-    import cv2
-
     z = depth.astype(np.float64)
     valid = (z > 0) & (z < max_depth_mm)
     lo = float(z[valid].min()) if valid.any() else 0.0

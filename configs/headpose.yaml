@@ -46,13 +46,14 @@ synth:
   edge_hole_px: 1
   grazing_cos: 0.12
 # inference (Fanelli's config.txt and code): patch stride (px), background beyond
-# max_depth_mm, largest leaf offset-variance trace that votes (mm^2), p(head) of a voting
+# max_depth_mm (Fanelli: 1300, for people at ~1 m; renders reach 1.6 m), largest leaf
+# offset-variance trace that votes (mm^2), p(head) of a voting
 # leaf and mean p(head) of a voting patch, clustering radius 236.4 / cluster_ratio mm,
 # mean-shift radius 236.4 / ms_ratio mm, votes a head needs (x trees / stride^2), mean-shift
 # iterations and seeds, clusters, heads per frame, share of the lowest-trace votes averaged
 inference:
   stride: 8
-  max_depth_mm: 1300.0
+  max_depth_mm: 2000.0
   max_variance: 500.0
   prob_threshold: 1.0
   mean_prob_threshold: 0.9

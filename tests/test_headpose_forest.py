@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from frogcli.errors import ArtefactError, DataError, NotFittedError
 from frogcli.features.depth import (
@@ -265,3 +266,11 @@ def test_small_forest_beats_the_mean_pose(template: Mesh) -> None:
     ours = np.array([scores["pitch_mae"], scores["yaw_mae"], scores["roll_mae"]])
     assert ours.sum() < 0.85 * baseline.sum(), (ours, baseline)
     assert scores["center_mae_mm"] < 35
+
+
+def test_shipped_yaml_equals_dataclass_defaults() -> None:
+    """configs/headpose.yaml documents the defaults; it must not drift from the code."""
+    from frogcli.config import config_to_dict, default_config_path
+
+    shipped = yaml.safe_load(default_config_path("headpose").read_text())
+    assert shipped == config_to_dict(TrainHeadPoseConfig())

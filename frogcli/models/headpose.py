@@ -672,7 +672,7 @@ def _grow(chosen: np.ndarray, patches: PatchSet, labels: np.ndarray, cfg: Forest
 def sample_patches(depth: np.ndarray, fx: float, fy: float, cx: float, cy: float,
                    center_mm: np.ndarray, angles_deg: np.ndarray,
                    head_mask: np.ndarray | None, rng: np.random.Generator, n_head: int,
-                   n_other: int, patch: int = 80, max_depth_mm: float = 1300.0,
+                   n_other: int, patch: int = 80, max_depth_mm: float = 2000.0,
                    head_radius_mm: float = 100.0) -> PatchSet:
     """Random training patches of one frame, preprocessed as at inference.
 

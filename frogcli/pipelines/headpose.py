@@ -73,7 +73,8 @@ _CV_RNG_MULTIPLIER = 4164903690
 
 @dataclass(frozen=True)
 class HeadPoseConfig:
-    """Inference settings (defaults: Fanelli's ``config.txt`` and code).
+    """Inference settings (defaults: Fanelli's ``config.txt`` and code, except
+    ``max_depth_mm``: his 1300 mm suits people at about 1 m; the renders reach 1.6 m).
 
     Attributes
     ----------
@@ -95,7 +96,7 @@ class HeadPoseConfig:
     """
 
     stride: int = 8
-    max_depth_mm: float = 1300.0
+    max_depth_mm: float = 2000.0
     max_variance: float = 500.0
     prob_threshold: float = 1.0
     mean_prob_threshold: float = 0.9

@@ -72,3 +72,28 @@ def test_fanelli_tree_errors(tmp_path: Path) -> None:
         HeadPoseForest.from_fanelli(tmp_path, n_trees=1)
     with pytest.raises(DataError, match=r"holds no new_NNN\.tree"):
         HeadPoseForest.from_fanelli(tmp_path / "nothing")
+
+
+@pytest.mark.shared_data
+def test_tree_cascade_keeps_every_vote(fanelli) -> None:
+    """Dropping patches that cannot reach mean p(head) 0.9 changes no vote."""
+    from frogcli.features.depth import Integrals
+    from frogcli.pipelines.headpose import _cascade, cast_votes, patch_grid
+
+    forest, depth, _ = fanelli
+    z = depth.astype(np.float64)
+    integrals = Integrals(cv2.integral(z)[None],
+                          cv2.integral((z > 0).astype(np.uint8), sdepth=cv2.CV_64F)[None])
+    y0, x0 = patch_grid(z, 80, 80, 6)
+    keep = z[y0 + 40, x0 + 40] > 0
+    y0, x0 = y0[keep], x0[keep]
+    full = forest.apply(integrals, y0, x0)
+    patch, leaves = _cascade(forest, integrals, y0, x0, 0.9)
+    assert patch.size < 0.5 * y0.size                      # most patches are dropped early
+    np.testing.assert_array_equal(leaves, full[patch])
+    cfg = HeadPoseConfig()
+    centres = np.zeros((y0.size, 3))
+    all_votes, _ = cast_votes(full, forest, centres, cfg)
+    kept_votes, _ = cast_votes(leaves, forest, centres[patch], cfg)
+    np.testing.assert_array_equal(all_votes, kept_votes)
+    assert len(all_votes) > 100

@@ -44,7 +44,8 @@ detect:
   stereo_window: 0.3         # ... of the pixels within 30 % of the feet's disparity on the plane
 tracker:
   gate_probability: 0.99     # chi-square gate, 3 dof
-  existence_gain: 0.3        # p <- (1 - g) p + g P(person); missed: p <- (1 - g) p
+  existence_gain: 0.3        # p <- (1 - g) p + g P(person) when matched
+  miss_gain: 0.15            # missed: p <- (1 - g) p: about 1 s of occlusion from p = 0.95
   confirm: 0.4               # confirmed once p > 0.4 (latched)
   delete: 0.2                # deleted when a miss takes p below 0.2
   birth_probability: 0.5     # unmatched detections at or above start tracks

@@ -55,8 +55,11 @@ class TrackerConfig:
         Probability mass of the innovation's chi-square gate (3 dof); pairs beyond the
         quantile are never assigned. 0.99 -> d² <= 11.34.
     existence_gain : float
-        ``g`` of the existence low-pass ``p <- (1 - g) p + g P(person)`` (matched) and
-        ``p <- (1 - g) p`` (missed); a new track starts at ``g P(person)``.
+        ``g`` of the existence low-pass ``p <- (1 - g) p + g P(person)`` (matched); a new
+        track starts at ``g P(person)``.
+    miss_gain : float or None
+        ``g`` of a miss, ``p <- (1 - g) p`` (None: ``existence_gain``). Smaller keeps a
+        track through a longer occlusion (0.15: about 1 s at 10 Hz from p = 0.95).
     confirm : float
         A track is confirmed (and stays so) once its existence probability exceeds this.
     delete : float
@@ -93,6 +96,7 @@ class TrackerConfig:
 
     gate_probability: float = 0.99
     existence_gain: float = 0.3
+    miss_gain: float | None = None
     confirm: float = 0.4
     delete: float = 0.2
     birth_probability: float = 0.5
@@ -112,6 +116,8 @@ class TrackerConfig:
         if not 0.0 < self.gate_probability < 1.0:
             raise ConfigError(f"tracker.gate_probability {self.gate_probability}: expected "
                               "0 < p < 1, e.g. 0.99")
+        if self.miss_gain is not None and not 0.0 < self.miss_gain <= 1.0:
+            raise ConfigError(f"tracker.miss_gain {self.miss_gain}: expected 0 < g <= 1")
         for name in ("existence_gain", "aspect_gain"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise ConfigError(f"tracker.{name} {getattr(self, name)}: expected 0 < g <= 1")
@@ -468,7 +474,8 @@ class _Track:
         self.detection = index
 
     def miss(self, config: TrackerConfig) -> None:
-        self.probability *= 1.0 - config.existence_gain
+        g = config.existence_gain if config.miss_gain is None else config.miss_gain
+        self.probability *= 1.0 - g
         self.age += 1
         self.misses += 1
         self.detection = None

@@ -140,7 +140,10 @@ class RunConfig:
         hole filling, which the stages do not need (a hole is no support, and a person's
         depth is a median of valid pixels), and a 3x3 median: a quarter less time.
     rois, support, nms, verify, detect, tracker, ground_filter
-        The stages' settings.
+        The stages' settings. The tracker forgets more slowly than it learns (a miss takes
+        15 % of the existence probability, a detection moves it 30 % of the way): people
+        walk behind pillars and each other for a second (held-out generated sequences,
+        seeds 11 / 12: MOTA 0.70 / 0.65 -> 0.76 / 0.64, IDF1 0.66 / 0.72 -> 0.78 / 0.70).
     """
 
     fps: float = 10.0
@@ -152,7 +155,7 @@ class RunConfig:
     nms: NmsConfig = field(default_factory=NmsConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
     detect: DetectSection = field(default_factory=DetectSection)
-    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    tracker: TrackerConfig = field(default_factory=lambda: TrackerConfig(miss_gain=0.15))
     ground_filter: GroundFilterConfig = field(default_factory=GroundFilterConfig)
 
     def __post_init__(self) -> None:
@@ -535,8 +538,11 @@ class RunPipeline:
             for k in range(len(detections.probability))]
         with _Timer(timings, "ground"):
             floor = self.filter_ground(tracks, places, data.ref.timestamp)
-        record["tracks"] = [self._track_json(t, places, floor.get(t.id))
-                            for t in tracks if t.confirmed]
+        # A coasting track that walked out of the image is not reported (its filter keeps it
+        # until its existence falls, should the person come back).
+        width = data.left.shape[1]
+        record["tracks"] = [self._track_json(t, places, floor.get(t.id)) for t in tracks
+                            if t.confirmed and 0 <= t.box[0] + t.box[2] / 2 < width]
         record["timings_ms"] = _timings(timings)
         return record
 

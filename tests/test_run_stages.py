@@ -254,3 +254,25 @@ def test_head_ratio_tells_a_person_from_a_column():
     ratio = head_ratios(d, boxes, np.full(2, 19.0), np.full(2, 21.0))
     assert ratio[0] == pytest.approx(10 / 30, abs=0.05)
     assert ratio[1] == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("ground", [(0.0, 8.0), (3.0, 6.0), (-4.0, 12.0)])
+@pytest.mark.parametrize("angle", [0.0, 45.0, 90.0, 180.0, 270.0, 315.0])
+def test_heading_orientation_inverts_facing_vector(ground, angle):
+    from frogcli.pipelines.annotate import facing_vector
+    from frogcli.pipelines.run import heading_orientation_deg
+
+    got = heading_orientation_deg(np.array(ground), 1.3 * facing_vector(np.array(ground), angle))
+    assert min(abs(got - angle), 360 - abs(got - angle)) < 1e-6
+
+
+def test_motion_sharpens_the_pdf_towards_the_walking_direction():
+    from frogcli.models.experts import wrapped_gaussian_pdf
+    from frogcli.pipelines.run import with_motion
+
+    # front and back equally likely by appearance; walking away decides for the back
+    pdf = wrapped_gaussian_pdf(np.array([[0.5, 0.0, 0.5, 0.0]]))[0]
+    fused = with_motion(pdf, 180.0, 2.0)
+    assert fused.sum() == pytest.approx(1.0)
+    assert int(np.argmax(fused)) == 180
+    np.testing.assert_allclose(with_motion(pdf, 180.0, 0.0), pdf)

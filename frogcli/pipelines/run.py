@@ -108,6 +108,15 @@ class DetectSection:
     stereo_rows : (float, float)
         The rows (shares of the box height from its top) whose median disparity is the
         detection's.
+    motion_kappa : float
+        A walking track's orientation pdf is multiplied by a von Mises density of
+        concentration ``motion_kappa`` around its walking direction (people face the way
+        they walk: the cue the appearance lacks most, front against back); 0: appearance
+        only.
+    motion_min_speed : float
+        The walking direction counts from this speed on the floor (m/s) and a track age of
+        ``motion_min_age`` frames (the velocity filter has settled).
+    motion_min_age : int
     stereo_window : float
         That median takes the pixels within a factor ``1 + stereo_window`` of the disparity
         the plane gives the box's feet, when at least 15 % of them are: an occluded person's
@@ -122,6 +131,9 @@ class DetectSection:
     stereo_inner: float = 0.4
     stereo_rows: tuple[float, float] = (0.1, 0.9)
     stereo_window: float = 0.3
+    motion_kappa: float = 2.0
+    motion_min_speed: float = 0.5
+    motion_min_age: int = 5
 
 
 @dataclass(frozen=True)
@@ -625,16 +637,44 @@ class RunPipeline:
         if track.detection is not None:
             stereo = places[track.detection]["ground_stereo"]
         ground = velocity = depth = None
+        pdf = np.asarray(track.pdf, np.float64)
         if floor is not None:
             ground = [float(v) for v in floor[0]]
             velocity = [float(v) for v in floor[1]]
             depth = ground[1]
+            cfg = self.config.detect
+            if cfg.motion_kappa > 0 and track.age >= cfg.motion_min_age and \
+                    float(np.hypot(*floor[1])) >= cfg.motion_min_speed:
+                pdf = with_motion(pdf, heading_orientation_deg(floor[0], floor[1]),
+                                  cfg.motion_kappa)
         return {"id": int(track.id), "box": self._input_box(box),
                 "window": self._input_box(window), "ground": ground, "ground_stereo": stereo,
                 "depth_m": depth, "probability": float(track.probability),
-                "orientation_deg": float(track.orientation_deg),
-                "orientation_pdf": [float(v) for v in track.pdf],
+                "orientation_deg": float(np.argmax(pdf)) * 360.0 / len(pdf),
+                "orientation_pdf": [float(v) for v in pdf],
                 "velocity": velocity, "age": int(track.age)}
+
+
+def heading_orientation_deg(ground_xz: np.ndarray, direction: np.ndarray) -> float:
+    """The orientation (degrees, the experts' convention: 0 facing the camera, 90 facing the
+    image's right edge) of a person at ``ground_xz`` (m) facing the floor ``direction``:
+    the angle from the direction to the camera to ``direction``, counter-clockwise seen from
+    above (the inverse of :func:`frogcli.pipelines.annotate.facing_vector`)."""
+    g = np.asarray(ground_xz, np.float64)
+    d = np.asarray(direction, np.float64)
+    norm = float(np.hypot(*g))
+    c = -g / norm if norm > 1e-9 else np.array([0.0, -1.0])
+    return float(np.degrees(np.arctan2(c[0] * d[1] - c[1] * d[0], c @ d)) % 360.0)
+
+
+def with_motion(pdf: np.ndarray, heading_deg: float, kappa: float) -> np.ndarray:
+    """``pdf`` (N one-degree-or-coarser bins) times a von Mises density of concentration
+    ``kappa`` around ``heading_deg``, normalised to sum 1."""
+    theta = np.radians(np.arange(len(pdf)) * 360.0 / len(pdf))
+    fused = np.asarray(pdf, np.float64) * np.exp(kappa * (np.cos(theta - np.radians(
+        heading_deg)) - 1.0))
+    total = fused.sum()
+    return fused / total if total > 0 else np.asarray(pdf, np.float64)
 
 
 def _window_of(box: np.ndarray, person_fraction: float) -> np.ndarray:

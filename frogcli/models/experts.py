@@ -93,7 +93,8 @@ class TrainSection:
     mine_threshold : float
         SVM margin at or above which a background window is a hard negative.
     max_per_image : int
-        Hard negatives kept per image and round (the highest-scoring).
+        Hard negatives kept per image and round (the highest-scoring): a cap, so that no one
+        texture of the ~460 images of four negative sources fills the training set.
     stride, scale_step : int, float
         Dense scan of the negative images: grid step (px) and pyramid factor.
     diagonals : {"drop", "both"}
@@ -191,7 +192,7 @@ class TrainSection:
     max_rounds: int = 4
     min_fp_drop: float = 0.1
     mine_threshold: float = -1.0
-    max_per_image: int = 300
+    max_per_image: int = 100
     stride: int = 8
     scale_step: float = 1.2
     diagonals: Literal["drop", "both"] = "drop"
@@ -631,7 +632,8 @@ class OrientationExperts:
     # ------------------------------------------------------------------------- training
     def fit(self, people: PersonWindows, negative_images: list[np.ndarray],
             calib_people: PersonWindows, calib_negative_images: list[np.ndarray],
-            progress: StageProgress | None = None) -> OrientationExperts:
+            progress: StageProgress | None = None,
+            term_people: PersonWindows | None = None) -> OrientationExperts:
         """Train the experts with bootstrapping, then calibrate them on held-out data.
 
         Parameters
@@ -647,6 +649,9 @@ class OrientationExperts:
             Held-out person-free images for the P(person) calibration.
         progress : callable, optional
             ``progress(stage, done, total)``.
+        term_people : PersonWindows, optional
+            More labelled people for the orientation term alone (e.g. the training people
+            pasted onto other backgrounds); the SVMs and calibrations do not see them.
 
         Returns
         -------
@@ -697,9 +702,10 @@ class OrientationExperts:
                 break
         if tr.orientation_term:
             report("orientation term", 0, 1)
-            term_people = PersonWindows.concat([people, calib_people]) \
-                if tr.orientation_with_calib and len(calib_people) else people
-            self._fit_orientation_term(term_people)
+            parts = [people, calib_people] if tr.orientation_with_calib else [people]
+            if term_people is not None and len(term_people):
+                parts.append(term_people)
+            self._fit_orientation_term(PersonWindows.concat([p for p in parts if len(p)]))
             report("orientation term", 1, 1)
         report("calibration", 0, 1)
         calib = self._calibrate(calib_people, calib_negative_images, rng)
@@ -712,7 +718,9 @@ class OrientationExperts:
             "bootstrap_rounds": rounds, "hard_negatives_per_round": history,
             "orientation_classes_seen": getattr(self, "term_classes_seen_", []),
             "orientation_temperature": self.term_temperature_,
-            "orientation_learned_weight": self.learned_weight_, **calib,
+            "orientation_learned_weight": self.learned_weight_,
+            "orientation_extra_people": 0 if term_people is None else len(term_people),
+            **calib,
         }
         return self
 

@@ -28,6 +28,7 @@ from frogcli.geometry.camera import MonoCamera
 from frogcli.geometry.ground import GroundCamera
 from frogcli.geometry.rig import DISTORTIONS
 from frogcli.io.atomic import atomic_path
+from frogcli.io.filestorage import read_file_storage
 
 CAMERA_FORMAT = "camera"
 CAMERA_FORMAT_VERSION = 1
@@ -104,27 +105,9 @@ def read_camera(path: Path) -> MonoCamera:
 
 
 def _file_storage_values(path: Path) -> dict[str, Any]:
-    try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-        opened = fs.isOpened()
-    except cv2.error:
-        opened = False
-    if not opened:
+    values = read_file_storage(path)
+    if values is None:
         raise DataError(f"camera file {path} is not an OpenCV YAML/XML file: {_FIX}")
-    values: dict[str, Any] = {}
-    for key in fs.root().keys():
-        node = fs.getNode(key)
-        if node.isSeq():
-            values[key] = [node.at(i).string() for i in range(node.size())]
-        elif node.isString():
-            values[key] = node.string()
-        elif node.isInt():
-            values[key] = int(node.real())
-        elif node.isReal():
-            values[key] = node.real()
-        else:
-            values[key] = node.mat()
-    fs.release()
     return values
 
 

@@ -17,6 +17,7 @@ from frogcli.errors import DataError
 from frogcli.geometry.rig import CAMERA_MODELS, DISTORTIONS, StereoRig
 from frogcli.io.artefacts import Artefact, read_artefact, write_artefact
 from frogcli.io.atomic import atomic_path
+from frogcli.io.filestorage import read_file_storage
 
 RIG_FORMAT = "stereo-rig"
 RIG_FORMAT_VERSION = 1
@@ -89,27 +90,9 @@ def read_rig(path: Path) -> StereoRig:
         values = dict(art.arrays)
         values.update(art.attrs)
         return _from_values(path, values)
-    try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-        opened = fs.isOpened()
-    except cv2.error:
-        opened = False
-    if not opened:
+    values = read_file_storage(path)
+    if values is None:
         raise DataError(f"rig file {path} is not an OpenCV YAML/XML file: {_FIX}")
-    values: dict[str, Any] = {}
-    for key in fs.root().keys():
-        node = fs.getNode(key)
-        if node.isSeq():
-            values[key] = [node.at(i).string() for i in range(node.size())]
-        elif node.isString():
-            values[key] = node.string()
-        elif node.isInt():
-            values[key] = int(node.real())
-        elif node.isReal():
-            values[key] = node.real()
-        else:
-            values[key] = node.mat()
-    fs.release()
     return _from_values(path, values)
 
 

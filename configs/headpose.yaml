@@ -23,8 +23,8 @@ forest:
 # training patches per frame centred on the head / elsewhere; frames without a head mask
 # (real ones) count a pixel as head within head_radius_mm of the true centre
 patches:
-  n_head: 10
-  n_other: 10
+  n_head: 30
+  n_other: 15
   head_radius_mm: 100.0
 # renders of frog train-headpose --synthetic and frog synth headpose: pose ranges (deg,
 # uniform in +-), head-centre depth (m), per-axis head scale, smooth deformation (share of
@@ -49,7 +49,8 @@ synth:
 # max_depth_mm (Fanelli: 1300, for people at ~1 m; renders reach 1.6 m), largest leaf
 # offset-variance trace that votes (mm^2), p(head) of a voting
 # leaf and mean p(head) of a voting patch, clustering radius 236.4 / cluster_ratio mm,
-# mean-shift radius 236.4 / ms_ratio mm, votes a head needs (x trees / stride^2), mean-shift
+# mean-shift radius 236.4 / ms_ratio mm, votes a head needs (x trees / stride^2; Fanelli:
+# 400, too many for our forests' sparser votes), mean-shift
 # iterations and seeds, clusters, heads per frame, share of the lowest-trace votes averaged
 inference:
   stride: 8
@@ -59,7 +60,7 @@ inference:
   mean_prob_threshold: 0.9
   cluster_ratio: 1.4
   ms_ratio: 5.0
-  head_threshold: 400.0
+  head_threshold: 100.0
   ms_iterations: 10
   ms_seeds: 8
   max_clusters: 20

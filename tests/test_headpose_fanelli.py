@@ -39,9 +39,9 @@ def test_fanelli_trees_read(fanelli) -> None:
 @pytest.mark.shared_data
 def test_fanelli_frame_00100_at_stride_8(fanelli) -> None:
     forest, depth, truth = fanelli
-    # Fanelli's config.txt: stride 8, MAX_distance 1300 mm
-    result = estimate_head_pose(depth, KINECT, forest,
-                                HeadPoseConfig(stride=8, max_depth_mm=1300.0))
+    # Fanelli's config.txt: stride 8, MAX_distance 1300 mm, Head_Threshold 400
+    result = estimate_head_pose(depth, KINECT, forest, HeadPoseConfig(
+        stride=8, max_depth_mm=1300.0, head_threshold=400.0))
     assert len(result.heads) == 1
     head = result.heads[0]
     np.testing.assert_allclose(head.angles_deg, [-25.27, 16.60, -3.48], atol=0.006)

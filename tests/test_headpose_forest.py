@@ -235,13 +235,15 @@ def test_find_heads_threshold_and_keep_share() -> None:
     votes = np.vstack([b, a])
     traces = np.r_[np.full(60, 100.0), np.linspace(10, 400, 150)]
     # head_threshold 400 x 10 trees / 8² = 62.5 -> 62 votes: the 60-vote cluster is no head
-    heads = find_heads(votes, traces, 10, HeadPoseConfig(stride=8, max_heads=2))
+    fanelli = HeadPoseConfig(stride=8, max_heads=2, head_threshold=400)
+    heads = find_heads(votes, traces, 10, fanelli)
     assert [h.n_votes for h in heads] == [150]
     np.testing.assert_allclose(heads[0].center_mm, [0, 0, 900], atol=1.5)
     np.testing.assert_allclose(heads[0].angles_deg, [10, 20, 0], atol=0.5)
     low = HeadPoseConfig(stride=8, max_heads=2, head_threshold=300)      # 47 votes
     assert [h.n_votes for h in find_heads(votes, traces, 10, low)] == [150, 60]
-    assert find_heads(votes, traces, 10, HeadPoseConfig(stride=4)) == []  # 250 votes
+    stride4 = HeadPoseConfig(stride=4, head_threshold=400)                  # 250 votes
+    assert find_heads(votes, traces, 10, stride4) == []
     kept = find_heads(votes, traces, 10, HeadPoseConfig(keep_share=0.2))
     assert kept[0].n_votes == 150 and np.allclose(kept[0].center_mm, a[:30, :3].mean(0))
 

@@ -74,7 +74,9 @@ _CV_RNG_MULTIPLIER = 4164903690
 @dataclass(frozen=True)
 class HeadPoseConfig:
     """Inference settings (defaults: Fanelli's ``config.txt`` and code, except
-    ``max_depth_mm``: his 1300 mm suits people at about 1 m; the renders reach 1.6 m).
+    ``max_depth_mm``: his 1300 mm suits people at about 1 m, the renders reach 1.6 m; and
+    ``head_threshold``: his 400 misses most heads with our forests, whose leaves are
+    less often pure, so fewer patches vote; 100 keeps 97 % of held-out renders).
 
     Attributes
     ----------
@@ -102,7 +104,7 @@ class HeadPoseConfig:
     mean_prob_threshold: float = 0.9
     cluster_ratio: float = 1.4
     ms_ratio: float = 5.0
-    head_threshold: float = 400.0
+    head_threshold: float = 100.0
     ms_iterations: int = 10
     ms_seeds: int = 8
     max_clusters: int = 20
@@ -595,8 +597,8 @@ class PatchConfig:
         Frames without a head mask (real ones): a pixel is head within this of the centre.
     """
 
-    n_head: int = 10
-    n_other: int = 10
+    n_head: int = 30
+    n_other: int = 15
     head_radius_mm: float = 100.0
 
 

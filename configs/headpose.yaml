@@ -21,11 +21,13 @@ forest:
   tree_share: 0.8
   seed: 0
 # training patches per frame centred on the head / elsewhere; frames without a head mask
-# (real ones) count a pixel as head within head_radius_mm of the true centre
+# (real ones) count a pixel as head within head_radius_mm of the true centre; mirror: also
+# the horizontally mirrored frame (pitch, -yaw, -roll), twice the poses per render
 patches:
-  n_head: 30
-  n_other: 15
+  n_head: 20
+  n_other: 10
   head_radius_mm: 100.0
+  mirror: true
 # renders of frog train-headpose --synthetic and frog synth headpose: pose ranges (deg,
 # uniform in +-), head-centre depth (m), per-axis head scale, smooth deformation (share of
 # the head size), torso and neck, clutter boxes, sensor: noise (mm at 1 m, grows with z^2),

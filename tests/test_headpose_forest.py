@@ -276,3 +276,26 @@ def test_shipped_yaml_equals_dataclass_defaults() -> None:
 
     shipped = yaml.safe_load(default_config_path("headpose").read_text())
     assert shipped == config_to_dict(TrainHeadPoseConfig())
+
+
+@pytest.mark.shared_data
+def test_mirrored_frame_matches_a_render_at_the_mirrored_pose(template: Mesh) -> None:
+    """Training doubles the poses with mirrored frames: their truth must be the pose the
+    mirrored head is really at (the template is nearly symmetric)."""
+    from frogcli.io.biwi import HeadPose
+    from frogcli.pipelines.headpose import mirror_frame
+
+    plain = DepthHeadsConfig(clutter=(0, 0), torso=False, deform=0.0, head_scale=(1, 1),
+                             blob_holes=0.0, noise_mm_at_1m=0.0, quantise=False)
+    frame = render_frame(template, np.random.default_rng([3, 1]), plain)
+    depth, mask, centre, angles = mirror_frame(frame.depth, frame.head_mask,
+                                               frame.pose.center_mm, frame.pose.angles_deg,
+                                               KINECT)
+    np.testing.assert_allclose(angles, frame.pose.angles_deg * [1, -1, -1])
+    pose = HeadPose.from_angles_deg(centre, *angles)
+    zbuf = np.full(depth.shape, np.inf)
+    won = rasterise(template.vertices @ pose.rotation.T + pose.center_mm, template.faces,
+                    KINECT, zbuf)
+    assert (mask & won).sum() / (mask | won).sum() > 0.95
+    both = mask & won & (depth > 0)
+    assert np.median(np.abs(depth[both] - zbuf[both])) < 2.0      # mm

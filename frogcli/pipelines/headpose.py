@@ -595,11 +595,15 @@ class PatchConfig:
         Patches centred on the head, and elsewhere (torso, clutter).
     head_radius_mm : float
         Frames without a head mask (real ones): a pixel is head within this of the centre.
+    mirror : bool
+        Also sample the horizontally mirrored frame (pitch, -yaw, -roll): twice the poses
+        for one render.
     """
 
-    n_head: int = 30
-    n_other: int = 15
+    n_head: int = 20
+    n_other: int = 10
     head_radius_mm: float = 100.0
+    mirror: bool = True
 
 
 @dataclass(frozen=True)
@@ -613,18 +617,44 @@ class TrainHeadPoseConfig:
     inference: HeadPoseConfig = field(default_factory=HeadPoseConfig)
 
 
+def mirror_frame(depth: np.ndarray, head_mask: np.ndarray | None, center_mm: np.ndarray,
+                 angles_deg: np.ndarray, intr: DepthIntrinsics
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """The horizontally mirrored frame and its truth, for the same intrinsics.
+
+    Column ``u`` becomes ``W - 1 - u``; the head centre moves with its pixel, and mirroring
+    x turns ``Rz(r) Ry(y) Rx(p)`` into ``Rz(-r) Ry(-y) Rx(p)`` (the head is symmetric).
+    """
+    x, y, z = center_mm
+    u = intr.fx * x / z + intr.cx
+    centre = np.array([((intr.width - 1 - u) - intr.cx) * z / intr.fx, y, z])
+    angles = np.array([angles_deg[0], -angles_deg[1], -angles_deg[2]])
+    mask = None if head_mask is None else head_mask[:, ::-1]
+    return np.ascontiguousarray(depth[:, ::-1]), mask, centre, angles
+
+
+def _frame_patches(depth: np.ndarray, mask: np.ndarray | None, centre: np.ndarray,
+                   angles: np.ndarray, intr: DepthIntrinsics, config: TrainHeadPoseConfig,
+                   rng: np.random.Generator) -> list[PatchSet]:
+    pc = config.patches
+    views = [(depth, mask, centre, angles)]
+    if pc.mirror:
+        views.append(mirror_frame(depth, mask, centre, angles, intr))
+    return [sample_patches(d, intr.fx, intr.fy, intr.cx, intr.cy, c, a, m, rng, pc.n_head,
+                           pc.n_other, config.forest.patch, config.inference.max_depth_mm,
+                           pc.head_radius_mm) for d, m, c, a in views]
+
+
 def synthetic_patches(n_frames: int, template: Mesh, config: TrainHeadPoseConfig,
                       seed: int, progress: Callable[[int, int], None] | None = None
                       ) -> PatchSet:
     """Patches of ``n_frames`` renders (frame ``i`` from ``(seed, i)``), with head masks."""
-    pc, sets = config.patches, []
+    sets = []
     for i in range(n_frames):
         rng = np.random.default_rng([seed, i])
         frame = render_frame(template, rng, config.synth)
-        sets.append(sample_patches(frame.depth, KINECT.fx, KINECT.fy, KINECT.cx, KINECT.cy,
-                                   frame.pose.center_mm, frame.pose.angles_deg,
-                                   frame.head_mask, rng, pc.n_head, pc.n_other,
-                                   config.forest.patch, config.inference.max_depth_mm))
+        sets += _frame_patches(frame.depth, frame.head_mask, frame.pose.center_mm,
+                               frame.pose.angles_deg, KINECT, config, rng)
         if progress is not None:
             progress(i + 1, n_frames)
     return concat_patches(sets)
@@ -640,17 +670,14 @@ def dataset_patches(frames: list[DepthFrame], config: TrainHeadPoseConfig, seed:
     DataError
         A frame without ground truth.
     """
-    pc, sets = config.patches, []
+    sets = []
     for i, frame in enumerate(frames):
         if frame.truth is None:
             raise DataError(f"{frame.depth} has no _pose.txt / _pose.bin: training needs the "
                             "truth of every frame")
-        intr = frame.intrinsics
         rng = np.random.default_rng([seed, i])
-        sets.append(sample_patches(read_depth(frame.depth), intr.fx, intr.fy, intr.cx, intr.cy,
-                                   frame.truth.center_mm, frame.truth.angles_deg, None, rng,
-                                   pc.n_head, pc.n_other, config.forest.patch,
-                                   config.inference.max_depth_mm, pc.head_radius_mm))
+        sets += _frame_patches(read_depth(frame.depth), None, frame.truth.center_mm,
+                               frame.truth.angles_deg, frame.intrinsics, config, rng)
         if progress is not None:
             progress(i + 1, len(frames))
     return concat_patches(sets)

@@ -42,6 +42,7 @@ detect:
   stereo_inner: 0.4          # share of the box width whose median disparity gives depth
   stereo_rows: [0.1, 0.9]    # rows of the box (from its top) of that median
   stereo_window: 0.3         # ... of the pixels within 30 % of the feet's disparity on the plane
+  mono_min_probability: 0.9  # monocular (no stereo check): NMS and births need this P(person)
   motion_kappa: 2.0          # walking tracks: pdf times a von Mises around the walking direction
   motion_min_speed: 0.5      # m/s
   motion_min_age: 5          # frames

@@ -41,7 +41,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -108,6 +108,10 @@ class DetectSection:
     stereo_rows : (float, float)
         The rows (shares of the box height from its top) whose median disparity is the
         detection's.
+    mono_min_probability : float
+        Without disparity (monocular) no stereo check removes the classifier's false
+        positives, so NMS and track births need this P(person) at least (TUD-Campus, a plain
+        sliding window: MOTA -0.53 at 0.5 -> 0.11 at 0.9, HOTA 0.24 -> 0.27).
     motion_kappa : float
         A walking track's orientation pdf is multiplied by a von Mises density of
         concentration ``motion_kappa`` around its walking direction (people face the way
@@ -131,6 +135,7 @@ class DetectSection:
     stereo_inner: float = 0.4
     stereo_rows: tuple[float, float] = (0.1, 0.9)
     stereo_window: float = 0.3
+    mono_min_probability: float = 0.9
     motion_kappa: float = 2.0
     motion_min_speed: float = 0.5
     motion_min_age: int = 5
@@ -286,7 +291,15 @@ class RunPipeline:
         self.lens = lens if not stereo else None
         self._undistort = self.lens.undistortion_maps() if self.lens is not None else None
         self.scorer = person_scorer(experts)
-        self.tracker = Tracker(config.tracker)
+        self._nms = config.nms
+        tracker_config = config.tracker
+        if not stereo:
+            floor = config.detect.mono_min_probability
+            self._nms = replace(config.nms, min_probability=max(config.nms.min_probability,
+                                                                 floor))
+            tracker_config = replace(config.tracker, birth_probability=max(
+                config.tracker.birth_probability, floor))
+        self.tracker = Tracker(tracker_config)
         self.ground_filter = GroundFilter(config.ground_filter)
         self.grid: RoiGrid | None = None
         self._bounds: tuple[np.ndarray, np.ndarray] | None = None
@@ -384,7 +397,7 @@ class RunPipeline:
             return Detections(empty, empty, np.zeros(0))
         centres = boxes[:, :2] + boxes[:, 2:] / 2
         result = mean_shift_nms(centres, boxes[:, 3] / window.height, probability,
-                                self.config.nms, (window.width, window.height))
+                                self._nms, (window.width, window.height))
         w = result.scales * window.width
         h = result.scales * window.height
         windows = np.column_stack([result.centres[:, 0] - w / 2, result.centres[:, 1] - h / 2,

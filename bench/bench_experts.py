@@ -5,8 +5,10 @@
    SVM; ms/window and the ratio. Also everything (P(person) + the orientation term, weights,
    pdf), what the windows a detector keeps then cost.
 2. Accuracy on the validation split of ``configs/experts.yaml`` (by person / source image /
-   negative image, the split the model never saw): miss rate at FPPW 1e-3 / 1e-2 of the
-   experts, of OpenCV's Daimler detector, and of a plain HOG + one linear SVM trained on the
+   negative image, the split the model never saw): the per-source table (miss rate at FPPW
+   1e-3 / 1e-2 of the experts and of OpenCV's Daimler detector against each negative source's
+   validation images, and pooled), orientation on VIPeR, INRIA and pasted people; miss rate
+   of the experts, of OpenCV's Daimler detector, and of a plain HOG + one linear SVM trained on the
    same fit data without bootstrapping; orientation MAE and 4-/8-class accuracy of the experts
    and of a plain HOG + 8-class logistic regression, on the VIPeR crops and (``_on_inria``) on
    the INRIA crops of our orientation annotation (``frogcli.io.peds.INRIA_ORIENTATIONS``).
@@ -48,6 +50,8 @@ from frogcli.pipelines.train_experts import (  # noqa: E402
     ExpertsConfig,
     load_experts_data,
     orientation_by_source,
+    validate,
+    validation_composites,
 )
 
 
@@ -87,9 +91,16 @@ def bench_speed(model: OrientationExperts, images: list[np.ndarray], n: int = 10
             "ratio_with_orientation_to_daimler": t_all / t_daimler}
 
 
-def bench_accuracy(model: OrientationExperts, config: ExpertsConfig) -> dict:
+def bench_sources(model: OrientationExperts, config: ExpertsConfig, data) -> dict:
+    """Per negative source (validation images of each): miss rates of the experts and of
+    OpenCV's Daimler detector; orientation on the VIPeR crops, the annotated INRIA crops and
+    the validation people pasted onto other backgrounds (``validation_composites``)."""
+    return validate(model, data.val, data.val_negatives, config.split.val_negatives,
+                    config.split.seed + 1, data.sources, validation_composites(config, data))
+
+
+def bench_accuracy(model: OrientationExperts, config: ExpertsConfig, data) -> dict:
     """Validation numbers of the experts and the three peers on the same windows."""
-    data = load_experts_data(config)
     rng = np.random.default_rng(config.split.seed + 1)
     negs = sample_windows(data.val_negatives, config.split.val_negatives, model.window, rng)
     hog = HogFeatures(model.window, HogParams())
@@ -205,9 +216,23 @@ def main() -> None:
           f"{s['with_orientation_ms_per_window']:.4f} ms/window, ratio "
           f"{s['ratio_with_orientation_to_daimler']:.2f}", flush=True)
     if not args.skip_accuracy:
-        report["accuracy"] = bench_accuracy(model, config)
+        data = load_experts_data(config)
+        report["accuracy"] = bench_accuracy(model, config, data)
         for name, numbers in report["accuracy"].items():
             print(name + ": " + ", ".join(f"{k} {v:.4g}" for k, v in numbers.items()), flush=True)
+        report["validation"] = val = bench_sources(model, config, data)
+        print(f"{'negatives (validation images)':32s} {'experts 1e-3':>12s} {'1e-2':>7s} "
+              f"{'Daimler 1e-3':>13s} {'1e-2':>7s}")
+        for name, row in [*val["sources"].items(), ("pooled", val)]:
+            print(f"{name:32s} {100 * row['miss_rate_fppw_1e-3']:11.2f}% "
+                  f"{100 * row['miss_rate_fppw_1e-2']:6.2f}% "
+                  f"{100 * row['daimler_miss_rate_fppw_1e-3']:12.2f}% "
+                  f"{100 * row['daimler_miss_rate_fppw_1e-2']:6.2f}%")
+        for prefix, name in (("", "VIPeR crops"), ("inria_", "annotated INRIA crops"),
+                             ("composite_", "VIPeR people on other backgrounds")):
+            if f"{prefix}orientation_mae_deg" in val:
+                print(f"orientation, {name}: MAE {val[f'{prefix}orientation_mae_deg']:.1f} deg, "
+                      f"4-class {100 * val[f'{prefix}orientation_accuracy4']:.1f} %")
     print(json.dumps(report, indent=2))
 
 

@@ -74,17 +74,19 @@ def _register() -> None:
         disparity,
         fit,
         ground_plane,
+        headpose,
         info,
         rectify,
         run,
         synth,
         train_drmf,
         train_experts,
+        train_headpose,
     )
     from frogcli.commands import eval as eval_cmd
 
     for module in (run, calibrate, rectify, disparity, ground_plane, train_experts, classify,
-                   train_drmf, fit, info, eval_cmd, synth):
+                   train_drmf, fit, train_headpose, headpose, info, eval_cmd, synth):
         module.register(app)
 
 

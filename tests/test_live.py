@@ -420,7 +420,13 @@ def test_page_in_headless_chromium(tmp_path: Path) -> None:
             size = "--window-size=1280,800"
             # one start of Chromium (~4 s here) gives both; a version that does not do both
             # at once gets a second start for the screenshot
-            dom = chromium(url, tmp_path / "profile", "--dump-dom", f"--screenshot={shot}", size)
+            # on a loaded machine the virtual time budget can run out before the socket
+            # delivers a frame: a fresh start then, at most three in all
+            for attempt in range(3):
+                dom = chromium(url, tmp_path / f"profile-{attempt}", "--dump-dom",
+                               f"--screenshot={shot}", size)
+                if dom.returncode != 0 or _text_of(dom.stdout, "frame").isdigit():
+                    break
             if not shot.is_file():
                 chromium(url, tmp_path / "profile-shot", f"--screenshot={shot}", size)
         finally:

@@ -62,6 +62,12 @@ def test_errors(tmp_path: Path) -> None:
         read_artefact(path, "stereo-rig")
     with pytest.raises(ArtefactError, match=r"version 2.*reads up to 1"):
         read_artefact(path, "test-thing", 1)
+    with pytest.raises(ArtefactError, match=r"version 2, this frog .* reads version 3: "
+                                            r"retrain with frog train-thing"):
+        read_artefact(path, "test-thing", 3, hint="retrain with frog train-thing", min_version=3)
+    with pytest.raises(ArtefactError, match=r"reads versions 3 and newer"):
+        read_artefact(path, "test-thing", 4, min_version=3)
+    assert read_artefact(path, "test-thing", 2, min_version=2).format_version == 2
     truncated = tmp_path / "t.h5"
     truncated.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(ArtefactError, match="truncated or corrupt"):

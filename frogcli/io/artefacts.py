@@ -112,7 +112,8 @@ def is_hdf5(path: Path) -> bool:
 
 
 def read_artefact(path: Path, expected_format: str | None = None,
-                  max_version: int | None = None, hint: str = "") -> Artefact:
+                  max_version: int | None = None, hint: str = "",
+                  min_version: int | None = None) -> Artefact:
     """Read and check an artefact.
 
     Parameters
@@ -125,11 +126,16 @@ def read_artefact(path: Path, expected_format: str | None = None,
         Newest ``frog_format_version`` this code reads; a newer file is an error.
     hint : str
         How to make a right file, appended to the error (e.g. ``"run frog calibrate"``).
+    min_version : int, optional
+        Oldest ``frog_format_version`` this code reads; an older file is an error that names
+        both versions and ends with ``hint`` (until there are released files, each kind reads
+        one version: ``min_version == max_version``).
 
     Raises
     ------
     ArtefactError
-        Missing, not HDF5, truncated, not a frog artefact, other format, newer version.
+        Missing, not HDF5, truncated, not a frog artefact, other format, newer or older
+        version than this code reads.
     """
     path = Path(path)
     fix = f": {hint}" if hint else ""
@@ -151,6 +157,11 @@ def read_artefact(path: Path, expected_format: str | None = None,
             if max_version is not None and version > max_version:
                 raise ArtefactError(f"{path} has '{fmt}' format version {version}, this frog "
                                     f"{__version__} reads up to {max_version}: upgrade frog")
+            if min_version is not None and version < min_version:
+                reads = (f"version {min_version}" if min_version == max_version
+                         else f"versions {min_version} and newer")
+                raise ArtefactError(f"{path} has '{fmt}' format version {version}, this frog "
+                                    f"{__version__} reads {reads}{fix}")
             arrays: dict[str, np.ndarray] = {}
             units: dict[str, str] = {}
 

@@ -7,17 +7,12 @@ traceback only with ``--debug``); Ctrl-C exits 130 after outputs are cleaned up.
 
 from __future__ import annotations
 
-import functools
 import sys
-from collections.abc import Callable
-from typing import Any, TypeVar
 
 import typer
 
-from frogcli import __version__, console
-from frogcli.errors import FrogError
-
-F = TypeVar("F", bound=Callable[..., Any])
+from frogcli import __version__
+from frogcli.commands.common import set_debug
 
 app = typer.Typer(
     name="frog",
@@ -28,27 +23,6 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-
-
-class _Debug:
-    enabled = False
-
-
-def handle_errors(func: F) -> F:
-    """Turn library errors into one line and exit code 2 (keep the traceback with --debug)."""
-    @functools.wraps(func)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return func(*args, **kwargs)
-        except FrogError as exc:
-            if _Debug.enabled:
-                raise
-            console.error(str(exc))
-            raise typer.Exit(2) from None
-        except KeyboardInterrupt:
-            console.error("interrupted: partial outputs were removed")
-            raise typer.Exit(130) from None
-    return wrapper  # type: ignore[return-value]
 
 
 def _version(value: bool) -> None:
@@ -64,7 +38,7 @@ def _main(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
 ) -> None:
-    _Debug.enabled = debug
+    set_debug(debug)
 
 
 def _register() -> None:

@@ -16,6 +16,7 @@ from frogcli.commands.common import (
     JsonOption,
     QuietOption,
     SetOption,
+    handle_errors,
     parse_board,
 )
 from frogcli.config import config_to_dict, load_config
@@ -30,8 +31,6 @@ MODEL_CHOICES = ("auto", "pinhole", "rational", "fisheye")
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("calibrate")
     @handle_errors
     def calibrate(

@@ -8,7 +8,7 @@ import typer
 from rich.table import Table
 
 from frogcli import console
-from frogcli.commands.common import JsonOption, QuietOption
+from frogcli.commands.common import JsonOption, QuietOption, handle_errors
 from frogcli.errors import DataError
 from frogcli.io.images import images_in, read_image
 from frogcli.models.experts import EXPERT_NAMES, OrientationExperts
@@ -37,8 +37,6 @@ def collect_images(inputs: list[Path]) -> list[Path]:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("classify")
     @handle_errors
     def classify(

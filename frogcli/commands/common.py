@@ -1,12 +1,23 @@
-"""Options shared by several commands."""
+"""What several commands share: their common options and the error handling they wrap in.
+
+It sits below ``frogcli.cli`` (which mounts the commands) so that the commands never import
+the module that imports them: ``--debug`` is recorded here by the CLI callback and read by
+:func:`handle_errors`.
+"""
 
 from __future__ import annotations
 
+import functools
 import re
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import typer
 
-from frogcli.errors import ConfigError
+from frogcli import console
+from frogcli.errors import ConfigError, FrogError
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 ConfigOption = typer.Option(None, "--config", help="YAML file overriding the defaults in "
                             "configs/.", dir_okay=False)
@@ -15,6 +26,32 @@ SetOption = typer.Option([], "--set", help="Override one config key, e.g. --set 
 ForceOption = typer.Option(False, "--force", "-f", help="Overwrite existing outputs.")
 QuietOption = typer.Option(False, "--quiet", "-q", help="No progress bars or messages.")
 JsonOption = typer.Option(False, "--json", help="Print one JSON object on stdout.")
+
+
+class _Debug:
+    enabled = False
+
+
+def set_debug(enabled: bool) -> None:
+    """Let library errors through as tracebacks (``frog --debug``) instead of one line."""
+    _Debug.enabled = enabled
+
+
+def handle_errors(func: F) -> F:
+    """Turn library errors into one line and exit code 2 (keep the traceback with --debug)."""
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except FrogError as exc:
+            if _Debug.enabled:
+                raise
+            console.error(str(exc))
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            console.error("interrupted: partial outputs were removed")
+            raise typer.Exit(130) from None
+    return wrapper  # type: ignore[return-value]
 
 
 def parse_board(text: str) -> tuple[int, int]:

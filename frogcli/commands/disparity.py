@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.errors import ConfigError
 from frogcli.geometry.disparity import METHODS, DisparityConfig, with_method
@@ -28,8 +35,6 @@ def _warn_rows(results: list[DisparityResult]) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("disparity")
     @handle_errors
     def disparity(

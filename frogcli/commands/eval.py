@@ -7,14 +7,12 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ForceOption, JsonOption, QuietOption
+from frogcli.commands.common import ForceOption, JsonOption, QuietOption, handle_errors
 from frogcli.errors import ConfigError
 from frogcli.evaluation.datasets import EvalOptions, evaluate_datasets, kinds
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("eval")
     @handle_errors
     def eval_(

@@ -7,13 +7,11 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ForceOption, JsonOption, QuietOption
+from frogcli.commands.common import ForceOption, JsonOption, QuietOption, handle_errors
 from frogcli.pipelines.faces import DEFAULT_MIN_SCORE, check_fit_options, fit_images
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("fit")
     @handle_errors
     def fit(

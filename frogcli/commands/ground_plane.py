@@ -10,7 +10,14 @@ import numpy as np
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.errors import ConfigError
 from frogcli.geometry.disparity import DisparityConfig, with_method
@@ -23,8 +30,6 @@ from frogcli.pipelines.ground import GroundRun, find_ground, find_ground_mono, w
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("ground-plane")
     @handle_errors
     def ground_plane(

@@ -8,7 +8,14 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.errors import ConfigError
 
@@ -25,8 +32,6 @@ def parse_strides(text: str) -> list[int]:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("headpose")
     @handle_errors
     def headpose(

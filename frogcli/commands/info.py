@@ -9,7 +9,7 @@ import typer
 from rich.table import Table
 
 from frogcli import console
-from frogcli.commands.common import JsonOption
+from frogcli.commands.common import JsonOption, handle_errors
 from frogcli.errors import DataError
 from frogcli.io.artefacts import is_hdf5, read_artefact
 from frogcli.io.rig import RIG_FORMAT, read_rig
@@ -58,8 +58,6 @@ def _fmt(value: object) -> str:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("info")
     @handle_errors
     def info(

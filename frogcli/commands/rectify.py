@@ -7,14 +7,12 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ForceOption, JsonOption, QuietOption
+from frogcli.commands.common import ForceOption, JsonOption, QuietOption, handle_errors
 from frogcli.io.rig import read_rig
 from frogcli.pipelines.rectify import rectify_folder
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("rectify")
     @handle_errors
     def rectify(

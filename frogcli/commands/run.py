@@ -14,7 +14,14 @@ import typer
 from rich.live import Live
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.pipelines.run import RunConfig
 from frogcli.pipelines.run_job import RunRequest, run_sequence
@@ -52,8 +59,6 @@ def _live_line(record: dict[str, Any], done: int, total: int | None, fps: float)
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("run")
     @handle_errors
     def run(

@@ -10,7 +10,14 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.errors import ConfigError
 from frogcli.synth.sequence import StereoSequenceConfig, write_stereo_sequence
@@ -34,8 +41,6 @@ def parse_count(text: str) -> tuple[int, int]:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     synth = typer.Typer(name="synth", help="Generated data: stereo pedestrian sequences with "
                         "ground truth.", no_args_is_help=True)
     app.add_typer(synth, name="synth")
@@ -91,10 +96,10 @@ def register(app: typer.Typer) -> None:
                      f"({info.counted_boxes} counted), {low}-{high} in view (mean {mean:.1f}), "
                      f"{100 * info.occlusion_frame_share:.0f} % of frames with a partial "
                      f"occlusion, {info.ms_per_frame:.0f} ms per frame")
-    _register_headpose(synth, handle_errors)
+    _register_headpose(synth)
 
 
-def _register_headpose(synth: typer.Typer, handle_errors) -> None:
+def _register_headpose(synth: typer.Typer) -> None:
     """``frog synth headpose``: rendered Kinect depth frames of a head, in the Biwi format."""
 
     @synth.command("headpose")

@@ -7,7 +7,14 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import load_config
 from frogcli.io.atomic import atomic_path, check_writable
 
@@ -20,8 +27,6 @@ def write_image_list(path: Path, images: list[str], force: bool) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("train-drmf")
     @handle_errors
     def train_drmf(

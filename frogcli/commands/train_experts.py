@@ -7,15 +7,20 @@ from pathlib import Path
 import typer
 
 from frogcli import console
-from frogcli.commands.common import ConfigOption, ForceOption, JsonOption, QuietOption, SetOption
+from frogcli.commands.common import (
+    ConfigOption,
+    ForceOption,
+    JsonOption,
+    QuietOption,
+    SetOption,
+    handle_errors,
+)
 from frogcli.config import config_to_dict, load_config
 from frogcli.io.atomic import check_writable
 from frogcli.pipelines.train_experts import ExpertsConfig, train_experts
 
 
 def register(app: typer.Typer) -> None:
-    from frogcli.cli import handle_errors
-
     @app.command("train-experts")
     @handle_errors
     def train_experts_cmd(

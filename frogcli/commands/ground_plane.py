@@ -1,5 +1,5 @@
 """``frog ground-plane``: the floor plane of a rig (markers or disparity) or of a single camera
-(markers), as YAML."""
+(markers, or the people walking on it), as YAML."""
 
 from __future__ import annotations
 
@@ -26,7 +26,13 @@ from frogcli.io.camera import read_camera
 from frogcli.io.ground import ground_to_dict
 from frogcli.io.rig import read_rig
 from frogcli.pipelines.disparity import ROW_MISMATCH_PX, rectification_offsets
-from frogcli.pipelines.ground import GroundRun, find_ground, find_ground_mono, write_ground_run
+from frogcli.pipelines.ground import (
+    GroundRun,
+    find_ground,
+    find_ground_mono,
+    find_ground_people,
+    write_ground_run,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -38,13 +44,22 @@ def register(app: typer.Typer) -> None:
         camera_path: Path | None = typer.Option(None, "--camera", help="Camera file of a "
                                                 "single camera (frog calibrate --mono-dir, "
                                                 "OpenCV or ROS), instead of --rig; needs "
-                                                "--markers with x and y."),
+                                                "--markers with x and y, or --people."),
         markers: Path | None = typer.Option(None, "--markers", help="markers.yaml: floor "
                                             "markers in the rectified left image (with "
                                             "--camera: in the raw image), "
                                             "'- {u: PX, v: PX, x: M, y: M}' with their floor "
                                             "position, or '- {u: PX, v: PX}' just on the "
                                             "floor (then triangulated; needs --stereo-dir)."),
+        people: Path | None = typer.Option(None, "--people", help="With --camera, instead "
+                                           "of --markers: boxes of whole upright people in "
+                                           "MOTChallenge format (an annotation, or the "
+                                           "tracks.txt of frog run --images without a "
+                                           "ground); the floor is the one that puts their "
+                                           "heads where the boxes' tops are."),
+        person_height: float = typer.Option(1.7, "--person-height", help="With --people: "
+                                            "their mean height (m); the camera height "
+                                            "scales with it."),
         stereo_dir: Path | None = typer.Option(None, "--stereo-dir", help="Stereo pairs of "
                                                "the rig: the floor is fitted robustly to "
                                                "their disparity."),
@@ -76,6 +91,8 @@ def register(app: typer.Typer) -> None:
         Example: frog ground-plane --rig rig.yaml --stereo-dir pairs -o ground.yaml --preview
 
         Example: frog ground-plane --camera camera.yaml --markers markers.yaml -o ground.yaml
+
+        Example: frog ground-plane --camera camera.yaml --people run/tracks.txt -o ground.yaml
         """
         console.set_quiet(quiet or json_out)
         if (rig_path is None) == (camera_path is None):
@@ -86,15 +103,24 @@ def register(app: typer.Typer) -> None:
             if stereo_dir is not None:
                 raise ConfigError("--stereo-dir needs --rig: with --camera the floor comes "
                                   "from --markers with x and y")
-            if markers is None:
+            if (markers is None) == (people is None):
                 raise ConfigError("--camera needs --markers FILE with the floor position x, y "
-                                  "(m) of every marker")
-            run = find_ground_mono(read_camera(camera_path), markers, image)
+                                  "(m) of every marker, or --people TRACKS"
+                                  + (", not both" if markers else ""))
+            if not 0.5 <= person_height <= 2.5:
+                raise ConfigError(f"--person-height {person_height} m is no mean height of "
+                                  "people: give it in metres (e.g. 1.7)")
+            camera = read_camera(camera_path)
+            run = (find_ground_mono(camera, markers, image) if markers is not None else
+                   find_ground_people(camera, people, person_height, image))
             run = replace(run, provenance={"camera": str(camera_path), **run.provenance})
         else:
             if image is not None:
                 raise ConfigError("--image is for --camera: with --rig the preview is drawn "
                                   "on the first left image of --stereo-dir")
+            if people is not None:
+                raise ConfigError("--people is for --camera: a rig finds the floor in its "
+                                  "disparity (--stereo-dir)")
             run = _find_ground_rig(rig_path, config, markers, stereo_dir, rectified,
                                    max_disparity, max_frames, seed)
         written = write_ground_run(run, output, preview, force)

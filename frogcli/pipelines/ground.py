@@ -1,5 +1,6 @@
 """Finding the ground plane of a rig (from floor markers or from the disparity of pairs) or of
-a single camera (from floor markers with their floor positions)."""
+a single camera (from floor markers with their floor positions, or from the people walking on
+it)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
+from frogcli.evaluation.mot import read_mot
 from frogcli.geometry.camera import MonoCamera
 from frogcli.geometry.disparity import DisparityConfig, compute_disparity
 from frogcli.geometry.ground import (
@@ -22,6 +24,7 @@ from frogcli.geometry.ground import (
     ground_from_floor_points,
     ground_from_markers,
 )
+from frogcli.geometry.ground_people import ground_from_people
 from frogcli.geometry.rig import StereoRig
 from frogcli.io.atomic import atomic_path, check_writable
 from frogcli.io.ground import read_markers, write_ground
@@ -168,16 +171,61 @@ def find_ground_mono(camera: MonoCamera, markers: Path, image: Path | None = Non
                           "--camera: a single camera cannot triangulate them")
     plane = ground_from_markers(camera.undistort_points(found.image), found.floor,
                                 camera.pinhole)
-    undistorted = None
-    if image is not None:
-        raw = read_image(image)
-        if (raw.shape[1], raw.shape[0]) != tuple(camera.image_size):
-            raise DataError(f"{image} is {raw.shape[1]}x{raw.shape[0]} but the camera was "
-                            f"calibrated at {camera.width}x{camera.height}: use a frame of "
-                            "this camera")
-        undistorted = cv2.remap(raw, *camera.undistortion_maps(), cv2.INTER_LINEAR)
+    undistorted = _undistorted_frame(camera, image)
     provenance = {"markers": str(markers), "image": None if image is None else str(image)}
     return GroundRun(replace(plane, lens=camera), undistorted, provenance)
+
+
+def _undistorted_frame(camera: MonoCamera, image: Path | None) -> np.ndarray | None:
+    if image is None:
+        return None
+    raw = read_image(image)
+    if (raw.shape[1], raw.shape[0]) != tuple(camera.image_size):
+        raise DataError(f"{image} is {raw.shape[1]}x{raw.shape[0]} but the camera was "
+                        f"calibrated at {camera.width}x{camera.height}: use a frame of "
+                        "this camera")
+    return cv2.remap(raw, *camera.undistortion_maps(), cv2.INTER_LINEAR)
+
+
+def find_ground_people(camera: MonoCamera, tracks: Path, height_m: float = 1.7,
+                       image: Path | None = None, border_px: float = 2.0) -> GroundRun:
+    """The floor plane of a single camera from boxes of people walking on it.
+
+    Boxes that touch the image border (cut people) are left out; the feet (bottom centre)
+    and heads (top centre) of the rest are undistorted into the camera's pinhole image and
+    fitted (:func:`frogcli.geometry.ground_people.ground_from_people`).
+
+    Parameters
+    ----------
+    camera : MonoCamera
+    tracks : Path
+        MOTChallenge boxes (``frame, id, x, y, w, h, ...``) of whole upright people in the
+        raw image: an annotation, or the ``tracks.txt`` of ``frog run --images`` without a
+        ground.
+    height_m : float
+        Mean height of the people (m).
+    image : Path, optional
+        A raw frame of the camera, undistorted for the preview.
+
+    Raises
+    ------
+    DataError
+        Bad files, too few whole boxes, or no plausible floor.
+    """
+    mot = read_mot(tracks, "tracks")
+    x, y, w, h = mot.boxes.T
+    inside = ((x > border_px) & (y > border_px) & (x + w < camera.width - border_px)
+              & (y + h < camera.height - border_px))
+    if not inside.any():
+        raise DataError(f"{tracks}: no box lies inside the {camera.width}x{camera.height} "
+                        "image: are these boxes of this camera?")
+    centre = x + w / 2
+    feet = camera.undistort_points(np.column_stack([centre, y + h])[inside])
+    heads = camera.undistort_points(np.column_stack([centre, y])[inside])
+    plane = ground_from_people(feet, heads, camera.pinhole, height_m)
+    provenance = {"people": str(tracks), "image": None if image is None else str(image)}
+    return GroundRun(replace(plane, lens=camera), _undistorted_frame(camera, image),
+                     provenance)
 
 
 def preview_path(output: Path) -> Path:

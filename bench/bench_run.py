@@ -33,6 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from bench.peers import run_peer  # noqa: E402
 from frogcli.config import load_config  # noqa: E402
+from frogcli.evaluation import kinds as _kinds  # noqa: F401, E402  (registers them)
 from frogcli.evaluation.datasets import EvalOptions, evaluate_dataset  # noqa: E402
 from frogcli.io.images import read_image  # noqa: E402
 from frogcli.pipelines.run import RunConfig  # noqa: E402

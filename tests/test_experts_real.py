@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from frogcli.evaluation import kinds as _kinds  # noqa: F401  (registers them)
 from frogcli.evaluation.datasets import recognise_kind
 
 

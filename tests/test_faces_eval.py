@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 
 from frogcli.cli import app
 from frogcli.errors import ConfigError
+from frogcli.evaluation import kinds as _kinds  # noqa: F401  (registers them)
 from frogcli.evaluation.datasets import EvalOptions, evaluate_datasets, recognise_kind
 from frogcli.evaluation.faces import (
     auc,

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from frogcli.errors import ConfigError, DataError
+from frogcli.evaluation import kinds as _kinds  # noqa: F401  (registers them)
 from frogcli.evaluation.datasets import EvalOptions, recognise_kind
 from frogcli.evaluation.mot import read_mot, write_mot
 from frogcli.evaluation.tracking import (

@@ -60,6 +60,8 @@ def register(app: typer.Typer) -> None:
 
         Example: frog eval --dataset data/samples/calib-opencv --rig rig.yaml
         """
+        import frogcli.evaluation.kinds  # noqa: F401  (registers the shipped kinds; heavy)
+
         console.set_quiet(quiet or json_out)
         if list_kinds:
             for k in kinds():

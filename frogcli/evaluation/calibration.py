@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from frogcli.errors import DataError
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.geometry.calibration import board_object_points, board_pose, project
 from frogcli.geometry.corners import detect_pairs, refine_corners
 from frogcli.geometry.rig import StereoRig, rectify_points
@@ -130,10 +130,10 @@ def _evaluate(path: Path, options: EvalOptions) -> EvalReport:
     return EvalReport(KIND, str(path), summary, rows, files)
 
 
-register_kind(DatasetKind(
+DATASET_KIND = DatasetKind(
     name=KIND,
     description="chessboard stereo pairs (leftNN.*/rightNN.*, left/ + right/) checked "
                 "against --rig",
     recognise=_recognise,
     evaluate=_evaluate,
-))
+)

@@ -1,9 +1,12 @@
-"""The dataset kinds ``frog eval --dataset`` recognises, and how a folder is recognised.
+"""The registry of the dataset kinds ``frog eval --dataset`` recognises, and how a folder is
+recognised.
 
 Each kind says how to recognise its folders from their content and how to evaluate one.
-Kinds are tried in registration order; ``--kind`` skips recognition. Later kinds (face
-folders, person windows, orientation labels, depth frames, sequences, disparity scenes) add
-themselves with :func:`register_kind`.
+Kinds are tried in registration order; ``--kind`` skips recognition. The registry knows no
+kind itself: each kind's module (faces, person windows, orientation labels, depth frames,
+sequences, disparity scenes, ...) defines its :class:`DatasetKind` on top of this module, and
+:mod:`frogcli.evaluation.kinds` registers the shipped ones with :func:`register_kind`, in
+recognition order. Import that module before recognising or evaluating (``frog eval`` does).
 """
 
 from __future__ import annotations
@@ -99,8 +102,17 @@ def register_kind(kind: DatasetKind) -> None:
 
 
 def kinds() -> list[DatasetKind]:
-    """All registered kinds, in recognition order."""
-    _load_builtin_kinds()
+    """All registered kinds, in recognition order.
+
+    Raises
+    ------
+    RuntimeError
+        No kind is registered: the caller did not import :mod:`frogcli.evaluation.kinds`
+        (a programming error, never a user's).
+    """
+    if not _KINDS:
+        raise RuntimeError("no dataset kind is registered: import frogcli.evaluation.kinds "
+                           "(it registers the shipped kinds) before recognising a dataset")
     return list(_KINDS.values())
 
 
@@ -160,13 +172,3 @@ def evaluate_datasets(paths: list[Path], options: EvalOptions,
         reports.append(k.evaluate(Path(path), opts))
     return reports
 
-
-def _load_builtin_kinds() -> None:
-    # Importing a kind's module registers it; kept lazy so `frog --help` stays fast.
-    # Order matters (imported by name so that sorting imports cannot change it): tracking
-    # sequences first (a generated one has left/ + right/ like chessboard pairs), face
-    # folders (images with landmark files) before bare window folders.
-    import importlib
-
-    for name in ("headpose", "tracking", "calibration", "faces", "stereo", "windows"):
-        importlib.import_module(f"frogcli.evaluation.{name}")

@@ -26,7 +26,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from frogcli.errors import ConfigError, DataError
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.plots import agg_figure
 from frogcli.io.atomic import atomic_dir, check_dir_writable
 from frogcli.io.images import is_image_path, read_image
@@ -469,11 +469,11 @@ def _evaluate(path: Path, options: EvalOptions) -> EvalReport:
     return _evaluate_many([path], options)
 
 
-register_kind(DatasetKind(
+DATASET_KIND = DatasetKind(
     name=KIND,
     description="annotated faces (images with iBUG .pts / menpo .ljson beside them, dlib "
                 "imglab XML with parts, or a .txt list of such images) fitted with --model",
     recognise=_recognise,
     evaluate=_evaluate,
     evaluate_many=_evaluate_many,
-))
+)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from frogcli.config import load_config
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.plots import agg_figure
 from frogcli.io.atomic import atomic_dir
 from frogcli.models.headpose import HeadPoseForest
@@ -132,6 +132,6 @@ def evaluate_headpose(path: Path, options: EvalOptions) -> EvalReport:
     return EvalReport(KIND, str(path), summary, summary_rows(results), files)
 
 
-register_kind(DatasetKind(
+DATASET_KIND = DatasetKind(
     KIND, "Biwi depth frames with head poses (frame_NNNNN_depth.bin with _pose.txt or "
-    "_pose.bin, depth.cal), or a folder of such sequences", _recognise, evaluate_headpose))
+    "_pose.bin, depth.cal), or a folder of such sequences", _recognise, evaluate_headpose)

@@ -26,7 +26,7 @@ import numpy as np
 
 from frogcli.config import load_config
 from frogcli.errors import DataError
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.plots import agg_figure
 from frogcli.geometry.disparity import (
     DEFAULT_METHOD,
@@ -346,7 +346,7 @@ def evaluate_stereo(path: Path, options: EvalOptions) -> EvalReport:
     return EvalReport(KIND, str(path), summary_out, rows, files)
 
 
-register_kind(DatasetKind(
+DATASET_KIND = DatasetKind(
     KIND, "stereo scenes with ground-truth disparity (im0.png, im1.png, disp0.pfm, optional "
     "calib.txt and mask0nocc.png; or NAMEL.*, NAMER.*, NAMEGT.png), or a folder of them",
-    _recognise, evaluate_stereo))
+    _recognise, evaluate_stereo)

@@ -54,7 +54,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from frogcli.errors import ConfigError, DataError
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.mot import MotFile, read_mot, read_seqinfo
 from frogcli.evaluation.plots import agg_figure
 from frogcli.io.atomic import atomic_dir, check_dir_writable
@@ -753,7 +753,7 @@ def evaluate_tracking(path: Path, options: EvalOptions) -> EvalReport:
     return EvalReport(KIND, str(path), result.summary, _rows(result.summary), files)
 
 
-register_kind(DatasetKind(
+DATASET_KIND = DatasetKind(
     KIND, "a tracking sequence (gt/gt.txt with left/, or MOTChallenge seqinfo.ini, img1/, "
     "gt/gt.txt) scored against --run OUT of frog run",
-    _recognise, evaluate_tracking))
+    _recognise, evaluate_tracking)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from frogcli.errors import DataError
-from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport, register_kind
+from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.detection import MissRateCurve, daimler_scores, miss_rate_curve
 from frogcli.evaluation.orientation import OrientationScores, orientation_scores
 from frogcli.evaluation.plots import agg_figure
@@ -251,17 +251,17 @@ def _plot_confusion(path: Path, scores: OrientationScores) -> None:
     fig.savefig(path)
 
 
-register_kind(DatasetKind(
+ORIENTATION_DATASET_KIND = DatasetKind(
     name=ORIENTATION_KIND,
     description="person crops with an orientation labels.csv (file, orientation_deg), "
                 "checked against --experts",
     recognise=_recognise_orientation,
     evaluate=_evaluate_orientation,
-))
-register_kind(DatasetKind(
+)
+WINDOWS_DATASET_KIND = DatasetKind(
     name=WINDOWS_KIND,
     description="person windows (1:2, or INRIA 96x160 crops) with --negatives DIR of "
                 "person-free images, checked against --experts",
     recognise=_recognise_windows,
     evaluate=_evaluate_windows,
-))
+)

@@ -33,7 +33,7 @@ from frogcli.evaluation.faces import evaluate_faces
 from frogcli.io.images import read_image
 from frogcli.io.landmarks import landmark_box, load_face_set
 from frogcli.models.drmf import DRMF, is_validation
-from frogcli.pipelines.face_detect import box_iou, match_detection
+from frogcli.models.face_detector import box_iou, match_detection
 
 REPO = Path(__file__).resolve().parents[1]
 

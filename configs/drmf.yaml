@@ -1,4 +1,4 @@
-# frog train-drmf defaults (must equal DRMFConfig in frogcli/models/drmf.py; a test checks).
+# frog train-drmf defaults (must equal DRMFConfig in frogcli/models/drmf/config.py; a test checks).
 
 # seed of every random choice (sampling, perturbations): same data + seed -> same artefact
 seed: 0

@@ -222,7 +222,7 @@ def test_polish_runs_rlms_over_all_modes_after_the_cascade(fine) -> None:
 
 
 def test_yaw_selection_continues_the_view_nearest_the_best_scoring_estimate(tiny) -> None:
-    from frogcli.models.drmf import _FitState
+    from frogcli.models.drmf.model import _FitState
 
     model, _, _ = tiny
     states = [_FitState(v, v.initial(np.array([0.0, 0.0, 90.0, 100.0]), 16))
@@ -286,7 +286,7 @@ def test_the_trained_yaw_regressor_tells_left_from_right(tiny) -> None:
 
 
 def test_combine_averages_parameters_by_score(tiny) -> None:
-    from frogcli.models.drmf import _FitState
+    from frogcli.models.drmf.model import _FitState
 
     model, _, _ = tiny
     a, b = (_FitState(v, np.full(16, float(k))) for k, v in enumerate(model.views_[:2]))

@@ -10,7 +10,7 @@ import pytest
 
 from frogcli.errors import ArtefactError, NotFittedError
 from frogcli.io.landmarks import landmark_box, load_face_set
-from frogcli.pipelines.face_detect import FaceDetector, box_iou, match_detection
+from frogcli.models.face_detector import FaceDetector, box_iou, match_detection
 
 FACES = Path(__file__).resolve().parents[1] / "data" / "samples" / "faces"
 

@@ -38,7 +38,7 @@ from frogcli.io.landmarks import (
     load_face_set,
     select_points,
 )
-from frogcli.pipelines.face_detect import match_detection
+from frogcli.models.face_detector import match_detection
 from frogcli.pipelines.faces import fit_detected
 
 KIND = "face-landmarks"

@@ -1,8 +1,9 @@
 """The face pipeline of ``frog fit``: images -> face boxes -> fitted landmarks -> files.
 
-Boxes come from the model's face detector (:class:`~frogcli.pipelines.face_detect.FaceDetector`),
-from a ``--boxes`` JSON/CSV file, or from the landmarks already beside an image
-(``--init gt-box``: the tight box of ``NAME.pts`` / ``NAME_1.pts`` … / ``NAME.ljson``).
+Boxes come from the model's face detector (:class:`~frogcli.models.face_detector.FaceDetector`,
+learnt with the model and stored in it), from a ``--boxes`` JSON/CSV file, or from the
+landmarks already beside an image (``--init gt-box``: the tight box of ``NAME.pts`` /
+``NAME_1.pts`` … / ``NAME.ljson``).
 Every box is the tight box of the 68 landmarks, which is what the DRMF model is fitted from.
 
 Outputs in one folder, written atomically (all or nothing): ``NAME.pts`` for an image

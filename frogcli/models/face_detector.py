@@ -1,10 +1,13 @@
-"""Face boxes for landmark fitting: OpenCV's bundled Haar cascades, mapped to landmark boxes.
+"""The learnt face detector: OpenCV's bundled Haar cascades, mapped to landmark boxes.
 
 A Haar detection is not the box a landmark fitter is initialised with: it is larger, and its
 centre sits higher than the centre of the 68 landmarks. :class:`FaceDetector` learns, per
 cascade, the map from a detection ``(x, y, s, s)`` to the tight landmark box on training
 images (centre offset and scale as fractions of the detection's side, a robust median over
-the matched faces), and applies it to new detections.
+the matched faces), and applies it to new detections. It is a model (learnt with the DRMF
+model and stored in its artefact); chaining it with fitting is the face pipeline's
+(:mod:`frogcli.pipelines.faces`). :func:`match_detection` tells which detection is a given
+face (for the evaluation of detector-initialised fits).
 
 The frontal cascade runs first; the profile cascade (on the image and its mirror, which
 gives the other profile) only adds faces that overlap no frontal detection.

@@ -128,7 +128,7 @@ def test_pdf_sums_to_one_and_peaks_at_dominant_expert() -> None:
 
 def test_pdf_temperature_undoes_under_and_overconfidence() -> None:
     """Logits of a calibrated four-class model, scaled down (up), are sharpened (softened)."""
-    from frogcli.models.experts import _wrapped_basis
+    from frogcli.models.experts.mixture import _wrapped_basis
 
     rng = np.random.default_rng(0)
     logits = rng.normal(0.0, 2.0, (4000, 4))
@@ -146,7 +146,8 @@ def test_pdf_temperature_undoes_under_and_overconfidence() -> None:
 def test_error_objective_keeps_a_diagonal_on_the_diagonal() -> None:
     """Eight-sector posteriors of diagonal people leaning to one neighbour: at t = 1 the pdf's
     maximum slides towards that cardinal; the error objective sharpens them back."""
-    from frogcli.models.experts import _wrapped_basis, angular_difference_deg
+    from frogcli.models.experts import angular_difference_deg
+    from frogcli.models.experts.mixture import _wrapped_basis
 
     rng = np.random.default_rng(1)
     n = 400
@@ -187,7 +188,7 @@ def test_mixture_temperature_weighs_the_informative_term() -> None:
 
 
 def _basis4() -> np.ndarray:
-    from frogcli.models.experts import _wrapped_basis
+    from frogcli.models.experts.mixture import _wrapped_basis
 
     return _wrapped_basis(np.array([0.0, 90.0, 180.0, 270.0]), 45.0, 360)
 

@@ -1,5 +1,5 @@
 # frog train-headpose / frog headpose defaults (must equal TrainHeadPoseConfig in
-# frogcli/pipelines/headpose.py; a test checks).
+# frogcli/pipelines/headpose/train.py; a test checks).
 
 # the regression forest (Fanelli et al.): trees, depth limit, smallest node that is split,
 # patch side (px), largest test rectangle side (px), random rectangle pairs x thresholds per

@@ -12,7 +12,8 @@ import pytest
 from frogcli.errors import DataError
 from frogcli.io.biwi import KINECT, read_depth_bin, read_pose_bin
 from frogcli.models.headpose import HeadPoseForest
-from frogcli.pipelines.headpose import HeadPoseConfig, _OpenCvRng, estimate_head_pose
+from frogcli.pipelines.headpose import HeadPoseConfig, estimate_head_pose
+from frogcli.pipelines.headpose.estimate import _OpenCvRng
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +79,8 @@ def test_fanelli_tree_errors(tmp_path: Path) -> None:
 def test_tree_cascade_keeps_every_vote(fanelli) -> None:
     """Dropping patches that cannot reach mean p(head) 0.9 changes no vote."""
     from frogcli.features.depth import Integrals
-    from frogcli.pipelines.headpose import _cascade, cast_votes, patch_grid
+    from frogcli.pipelines.headpose import cast_votes, patch_grid
+    from frogcli.pipelines.headpose.estimate import _cascade
 
     forest, depth, _ = fanelli
     z = depth.astype(np.float64)

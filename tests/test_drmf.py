@@ -21,6 +21,7 @@ from frogcli.io.images import read_image, write_image
 from frogcli.io.landmarks import FaceRecord, landmark_box, write_pts
 from frogcli.models.drmf import (
     DRMF,
+    FORMAT_VERSION,
     DRMFConfig,
     compose,
     is_validation,
@@ -118,8 +119,7 @@ def test_artefact_round_trip(tiny, tmp_path: Path) -> None:
         model.save(path)
 
 
-def test_appearance_stages_change_the_fit_and_version_1_files_still_load(
-        tiny, tmp_path: Path) -> None:
+def test_appearance_stages_change_the_fit(tiny) -> None:
     model, test, _ = tiny
     view = model.views_[1]
     assert view.stage_appearance.tolist() == [False, True, True]
@@ -128,25 +128,11 @@ def test_appearance_stages_change_the_fit_and_version_1_files_still_load(
     assert not view.stage_weights[0, n_resp:].any() and view.stage_weights[2, n_resp:].any()
     image = read_image(test[0].image_path, gray=True)
     box = landmark_box(test[0].points)
-    # a version-1 file (response maps only) of the same model loads and ignores appearance
-    art = model.to_artefact()
-    art.format_version = 1
-    art.arrays = {k: v for k, v in art.arrays.items()
-                  if "/appearance" not in k}
-    old = tmp_path / "v1.h5"
-    write_artefact(old, art)
-    v1 = DRMF.load(old)
-    assert not any(v.stage_appearance.any() for v in v1.views_)
-    assert v1.config.cascade.appearance_stages == 0
-    assert not np.allclose(v1.fit(image, box).points, model.fit(image, box).points)
-    # version 2 without its appearance arrays is incomplete
-    art.format_version = 2
-    art.arrays = {k: v for k, v in art.arrays.items() if not k.endswith(("/init", "/fine"))
-                  and "/pca_fine/" not in k}
-    broken = tmp_path / "v2.h5"
-    write_artefact(broken, art)
-    with pytest.raises(ArtefactError, match="incomplete"):
-        DRMF.load(broken)
+    # the same model with its stages reading the response maps only
+    responses_only = copy.copy(model)
+    responses_only.views_ = [dataclasses.replace(v, stage_appearance=np.zeros_like(
+        v.stage_appearance)) for v in model.views_]
+    assert not np.allclose(responses_only.fit(image, box).points, model.fit(image, box).points)
 
 
 @pytest.fixture(scope="module")
@@ -267,8 +253,9 @@ def test_views_are_kept_by_the_estimated_yaw(tiny) -> None:
         names[yaw_deg] = [v.name for v in probe.kept_views(fmap)]
     assert names == {-40.0: ["left", "frontal"], -10.0: ["left", "frontal"],
                      10.0: ["frontal", "right"], 40.0: ["frontal", "right"]}
-    probe.yaw_coef_ = None     # no regressor (an older model): every view
-    assert len(probe.kept_views(fmap)) == 3 and np.isnan(probe.estimate_yaw(fmap))
+    probe.config = dataclasses.replace(model.config, views=dataclasses.replace(
+        model.config.views, keep=0))   # keep 0: every view
+    assert len(probe.kept_views(fmap)) == 3
 
 
 def test_the_trained_yaw_regressor_tells_left_from_right(tiny) -> None:
@@ -299,55 +286,27 @@ def test_combine_averages_parameters_by_score(tiny) -> None:
     assert best.combine([a, b]) is b and model.combine([a]) is a
 
 
-def _saved_as_version(model: DRMF, version: int, path: Path, drop: str | tuple[str, ...]
-                      ) -> Artefact:
-    """Write ``model`` as a format-``version`` file without the arrays under ``drop``;
-    returns the artefact written (to write further variants of it)."""
-    art = model.to_artefact()
-    art.format_version = version
-    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith(drop)}
-    write_artefact(path, art)
-    return art
-
-
-def test_version_3_files_fit_every_view_and_keep_the_best(tiny, tmp_path: Path) -> None:
-    model, test, _ = tiny
-    old = tmp_path / "v3.h5"
-    art = _saved_as_version(model, 3, old, "yaw/")
-    v3 = DRMF.load(old)
-    assert v3.yaw_coef_ is None
-    assert (v3.config.views.keep, v3.config.views.combine) == (0, "best")
-    image = read_image(test[0].image_path, gray=True)
-    result = v3.fit(image, landmark_box(test[0].points))
-    assert np.isfinite(result.points).all() and np.isfinite(result.score)
-    # a version-4 file without its regressor is incomplete
-    art.format_version = 4
-    broken = tmp_path / "v4.h5"
-    write_artefact(broken, art)
-    with pytest.raises(ArtefactError, match="incomplete"):
-        DRMF.load(broken)
-
-
-def _as_format_4(model: DRMF) -> DRMF:
-    """The model as a format-4 file loads: no refinement, no roll, ``views.keep`` views."""
+def _without_refinement(model: DRMF) -> DRMF:
+    """The model without its refinement stages (either kind), fitting in the upright canvas
+    (a roll regressor that reads 0) the ``views.keep`` views."""
     plain = copy.copy(model)
-    plain.refiner_, plain.aligned_, plain.roll_coef_ = None, [], None
+    plain.refiner_, plain.aligned_ = None, []
+    plain.roll_coef_, plain.roll_intercept_ = np.zeros_like(model.roll_coef_), 0.0
     plain.config = dataclasses.replace(model.config, views=dataclasses.replace(
         model.config.views, single_within_deg=0.0))
     return plain
 
 
-def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_the_pdm(
-        tiny, tmp_path: Path) -> None:
+def test_refinement_moves_the_points_in_the_canvas(tiny) -> None:
     model, test, _ = tiny
     r = model.refiner_
     assert r is not None and r.weights.shape == (1, 68 * r.components.shape[1] + 136, 136)
     assert len(model.metrics_["refine"]["rmse_px"]) == 2
     cfg = model.config.refine
     assert model.metrics_["refine"]["n_rows"] == (1 + cfg.augment) * cfg.n_fits * 72
-    plain = _as_format_4(model)  # the same model without the refinement (either kind)
+    plain = _without_refinement(model)
     # it helps on held-out faces (both refinement kinds, the roll and the single view
-    # against a format-4 fit)
+    # against a fit without them)
     errors = {"refined": [], "unrefined": []}
     for rec in test:
         img, rec_box = read_image(rec.image_path, gray=True), landmark_box(rec.points)
@@ -374,18 +333,6 @@ def test_refinement_moves_the_points_in_the_canvas_and_version_4_files_end_with_
     plain.refiner_ = None
     np.testing.assert_array_equal(model.fit(image, box, "rlms").points,
                                   plain.fit(image, box, "rlms").points)
-    # a version-4 file has no refinement: its fit is the PDM's
-    old = tmp_path / "v4.h5"
-    art = _saved_as_version(model, 4, old, ("refine/", "roll/"))
-    v4 = DRMF.load(old)
-    assert v4.refiner_ is None and v4.config.refine.n_stages == 0 and v4.aligned_ == []
-    np.testing.assert_allclose(v4.fit(image, box).points, unrefined.points, atol=1e-6)
-    # a version-5 file without its refinement arrays is incomplete
-    art.format_version = 5
-    broken = tmp_path / "v5.h5"
-    write_artefact(broken, art)
-    with pytest.raises(ArtefactError, match="incomplete"):
-        DRMF.load(broken)
 
 
 def _similarity_of_symmetric_template(model: DRMF, points: np.ndarray) -> tuple[float, float]:
@@ -404,8 +351,7 @@ def _similarity_of_symmetric_template(model: DRMF, points: np.ndarray) -> tuple[
     return float(np.abs(a)), float(np.angle(a))
 
 
-def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
-        tiny, tmp_path: Path) -> None:
+def test_aligned_stages_refine_in_a_finer_canvas(tiny) -> None:
     model, test, _ = tiny
     cfg = model.config.refine
     assert len(model.aligned_) == cfg.aligned_stages == 2
@@ -459,28 +405,6 @@ def test_aligned_stages_refine_in_a_finer_canvas_and_version_5_files_have_none(
     # a mirrored training sample reads the mirror of the image
     np.testing.assert_allclose(model.refine_aligned(image, mirrored, flip_width=width),
                                model.refine_aligned(flipped, mirrored), atol=1e-3)
-    # a version-6 file reads one canvas, placed by the mean's similarity
-    v6_path = tmp_path / "v6-complete.h5"
-    _saved_as_version(model, 6, v6_path, ())
-    v6 = DRMF.load(v6_path)
-    assert v6.config.refine.aligned_mirror is False
-    np.testing.assert_allclose(v6.fit(image, box).points, single.fit(image, box).points,
-                               atol=1e-6)
-    # a version-5 file has no aligned stages; a version-6 file without them is incomplete
-    old = tmp_path / "v5.h5"
-    art = _saved_as_version(model, 5, old, ("refine/aligned/", "roll/"))
-    v5 = DRMF.load(old)
-    assert v5.aligned_ == [] and v5.config.refine.aligned_stages == 0
-    assert v5.roll_coef_ is None and v5.config.views.single_within_deg == 0
-    legacy = _as_format_4(model)
-    legacy.refiner_ = model.refiner_
-    np.testing.assert_allclose(v5.fit(image, box).points, legacy.fit(image, box).points,
-                               atol=1e-6)
-    art.format_version = 6
-    broken = tmp_path / "v6.h5"
-    write_artefact(broken, art)
-    with pytest.raises(ArtefactError, match="incomplete"):
-        DRMF.load(broken)
 
 
 def test_a_large_estimated_roll_rotates_the_canvas_about_the_box_centre(tiny) -> None:
@@ -559,12 +483,25 @@ def test_wrong_artefacts_are_one_line_errors(tmp_path: Path) -> None:
     with pytest.raises(ArtefactError, match="'stereo-rig' artefact, expected 'drmf'"):
         DRMF.load(other)
     incomplete = tmp_path / "half.h5"
-    write_artefact(incomplete, Artefact(format="drmf", format_version=1,
+    write_artefact(incomplete, Artefact(format="drmf", format_version=FORMAT_VERSION,
                                         arrays={"pdm/mean": np.zeros((68, 3))}))
     with pytest.raises(ArtefactError, match="incomplete"):
         DRMF.load(incomplete)
     with pytest.raises(ArtefactError, match="does not exist"):
         DRMF.load(tmp_path / "missing.h5")
+
+
+@pytest.mark.parametrize("missing", ["yaw/", "roll/", "refine/weights", "refine/aligned/1/",
+                                     "views/left/init", "views/frontal/cascade/fine",
+                                     "views/right/appearance/"])
+def test_a_file_without_a_part_of_the_model_is_incomplete(tiny, tmp_path: Path,
+                                                          missing: str) -> None:
+    model, _, _ = tiny
+    art = model.to_artefact()
+    art.arrays = {k: v for k, v in art.arrays.items() if not k.startswith(missing)}
+    write_artefact(tmp_path / "part.h5", art)
+    with pytest.raises(ArtefactError, match=r"incomplete.*retrain with frog train-drmf"):
+        DRMF.load(tmp_path / "part.h5")
 
 
 def test_fit_rejects_bad_input(tiny) -> None:

@@ -1,14 +1,15 @@
 """The ``"drmf"`` artefact: which arrays a DRMF model is stored as, and reading them back.
 
-The layout sits apart from the model so that the fitting code does not change when a file's
-contents do; it reads and writes the learnt attributes of a
-:class:`~frogcli.models.drmf.model.DRMF` (passed in, so that this module needs no import of
-the model's).
+One format (version :data:`FORMAT_VERSION`, that of the shipped model): until there are
+released files to read, a change of the layout bumps the version and an older file is a
+one-line error that names both versions and says to retrain. The layout sits apart from the
+model so that the fitting code does not change when a file's contents do; it reads and
+writes the learnt attributes of a :class:`~frogcli.models.drmf.model.DRMF` (passed in, so
+that this module needs no import of the model's).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,21 +24,17 @@ from frogcli.models.drmf.refine import Refiner
 from frogcli.models.drmf.views import ViewModel
 from frogcli.models.face_detector import FaceDetector
 from frogcli.models.patch_experts import PatchExperts
-from frogcli.models.pdm import N_RIGID, PDM
+from frogcli.models.pdm import PDM
 
 FORMAT = "drmf"
-FORMAT_VERSION = 7  # 2: per-stage appearance inputs (version 1 files read as response-only);
-# 3: learnt initial parameters per view (older files start from the mean placed in the box)
-# and fine stages (maps at a finer step, their own response dictionary); 4: the yaw
-# regressor that chooses the views to fit (older files fit every view, the best score wins);
-# 5: the free-landmark refinement stages (older files end with the PDM fit); 6: refinement
-# stages in the canvas aligned to the refined points, the roll regressor and one view for a
-# yaw near a view's centre (older files have none and keep views.keep views); 7: the aligned
-# stages read a canvas placed by the mirror-symmetric template and average every move with the
-# mirrored canvas's (older files: the mean's similarity, one reading)
+#: The one version read and written (7: the shipped model's; the versions before it were
+#: development formats, none of whose files were released).
+FORMAT_VERSION = 7
 DEFAULT_MODEL = SHIPPED_MODELS / "drmf-default.h5"
-#: How to get a model.
+#: How to get a model when there is none.
 TRAIN_HINT = "train one with `frog train-drmf --data DIR -o drmf.h5` or use --model default"
+#: How to replace a model file that this frog cannot read.
+RETRAIN_HINT = "retrain with frog train-drmf --data DIR -o drmf.h5, or use --model default"
 
 
 def drmf_artefact(model: Any) -> Artefact:
@@ -71,16 +68,11 @@ def drmf_artefact(model: Any) -> Artefact:
         arrays[pre + "pca_fine/components"] = view.fine_pca_components
         arrays[pre + "pca_fine/n_components"] = view.fine_n_components
         units[pre + "init"] = "canvas parameters per [1, log(box w / h)]"
-    if model.yaw_coef_ is not None:
-        arrays["yaw/coef"] = model.yaw_coef_
-        arrays["yaw/intercept"] = np.array(model.yaw_intercept_)
-        units["yaw/coef"] = "rad per unit of the normalised pooled canvas HOG"
-        units["yaw/intercept"] = "rad"
-    if model.roll_coef_ is not None:
-        arrays["roll/coef"] = model.roll_coef_
-        arrays["roll/intercept"] = np.array(model.roll_intercept_)
-        units["roll/coef"] = "rad per unit of the normalised pooled canvas HOG"
-        units["roll/intercept"] = "rad"
+    for name in ("yaw", "roll"):
+        arrays[f"{name}/coef"] = getattr(model, f"{name}_coef_")
+        arrays[f"{name}/intercept"] = np.array(getattr(model, f"{name}_intercept_"))
+        units[f"{name}/coef"] = "rad per unit of the normalised pooled canvas HOG"
+        units[f"{name}/intercept"] = "rad"
     refiners = [("refine/", model.refiner_)] if model.refiner_ is not None else []
     refiners += [(f"refine/aligned/{k}/", r) for k, r in enumerate(model.aligned_)]
     for prefix, refiner in refiners:
@@ -113,104 +105,75 @@ def read_drmf(path: str | Path, new_model: Callable[[DRMFConfig], Any]) -> Any:
     Raises
     ------
     ArtefactError
-        Missing file, another format, a newer version, or missing arrays.
+        Missing file, another format, another version than :data:`FORMAT_VERSION` (one line
+        naming both and how to retrain), or missing or inconsistent arrays.
     """
     path = resolve_model_path(path, DEFAULT_MODEL.name, "DRMF", "frog train-drmf --data DIR")
-    art = read_artefact(path, FORMAT, FORMAT_VERSION, hint=TRAIN_HINT)
+    art = read_artefact(path, FORMAT, FORMAT_VERSION, hint=RETRAIN_HINT,
+                        min_version=FORMAT_VERSION)
     try:
         config = config_from_dict(DRMFConfig, art.config)
-        if art.format_version < 2:  # trained before appearance stages existed
-            config = dataclasses.replace(config, cascade=dataclasses.replace(
-                config.cascade, appearance_stages=0))
-        if art.format_version < 3:  # fitted as before learnt inits, yaw selection, polish
-            config = dataclasses.replace(
-                config, views=dataclasses.replace(config.views, init="box", select="score"),
-                rlms=dataclasses.replace(config.rlms, polish_sigmas_px=()))
-        if art.format_version < 4:  # every view fitted, the best score wins
-            config = dataclasses.replace(config, views=dataclasses.replace(
-                config.views, keep=0, combine="best"))
-        if art.format_version < 5:  # the PDM fit is the result
-            config = dataclasses.replace(config, refine=dataclasses.replace(
-                config.refine, n_stages=0))
-        if art.format_version < 6:  # no aligned stages, one view only by keep
-            config = dataclasses.replace(
-                config, refine=dataclasses.replace(config.refine, aligned_stages=0),
-                views=dataclasses.replace(config.views, single_within_deg=0.0))
-        if art.format_version < 7:  # the mean's similarity places the aligned canvas
-            config = dataclasses.replace(config, refine=dataclasses.replace(
-                config.refine, aligned_mirror=False))
         model = new_model(config)
         a = art.arrays
         model.pdm_ = PDM.from_arrays(a, "pdm/")
         geometry = geometry_of(config)
         names = [n for n in str(art.attrs.get("views", "")).split(",") if n]
-        model.views_ = []
-        for name in names:
-            pre = f"views/{name}/"
-            n_stages = len(a[pre + "cascade/weights"])
-            if art.format_version >= 2:
-                appearance = dict(
-                    app_mean=np.asarray(a[pre + "appearance/mean"], np.float32),
-                    app_components=np.asarray(a[pre + "appearance/components"],
-                                              np.float32),
-                    stage_appearance=np.asarray(a[pre + "cascade/appearance"]).astype(bool))
-                if len(appearance["stage_appearance"]) != n_stages:
-                    raise ValueError(f"{pre}cascade/appearance has the wrong length")
-            else:  # version 1: response maps only
-                appearance = dict(stage_appearance=np.zeros(n_stages, bool))
-            view = ViewModel(
-                name=name, yaw=float(a[pre + "yaw"]),
-                experts=PatchExperts.from_arrays(a, pre + "experts/", geometry),
-                pca_mean=np.asarray(a[pre + "pca/mean"], np.float32),
-                pca_components=np.asarray(a[pre + "pca/components"], np.float32),
-                n_components=np.asarray(a[pre + "pca/n_components"]),
-                stage_weights=np.asarray(a[pre + "cascade/weights"], np.float64),
-                stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64),
-                **appearance)
-            if art.format_version >= 3:
-                view.init_coef = np.asarray(a[pre + "init"], np.float64)
-                if view.init_coef.shape != (2, view.stage_bias.shape[1]):
-                    raise ValueError(f"{pre}init has the wrong shape")
-                view.stage_fine = np.asarray(a[pre + "cascade/fine"]).astype(bool)
-                if len(view.stage_fine) != n_stages:
-                    raise ValueError(f"{pre}cascade/fine has the wrong length")
-                view.fine_pca_mean = np.asarray(a[pre + "pca_fine/mean"], np.float32)
-                view.fine_pca_components = np.asarray(a[pre + "pca_fine/components"],
-                                                      np.float32)
-                view.fine_n_components = np.asarray(a[pre + "pca_fine/n_components"])
-                if view.stage_fine.any():
-                    view.fine_experts = view.experts.with_geometry(
-                        geometry_of(config, fine=True))
-            else:  # before version 3: the view's mean placed in the box
-                view.init_coef = model.box_init(view.yaw, view.stage_bias.shape[1] - N_RIGID)
-            model.views_.append(view)
+        model.views_ = [_read_view(a, name, config) for name in names]
         if not model.views_:
             raise KeyError("views")
-        if art.format_version >= 4:
-            model.yaw_coef_ = np.asarray(a["yaw/coef"], np.float64)
-            model.yaw_intercept_ = float(a["yaw/intercept"])
-            side = config.reference.canvas // config.views.yaw_pool_px
-            if model.yaw_coef_.shape != (side * side * geometry.n_bins,):
-                raise ValueError("yaw/coef does not match the canvas and yaw_pool_px")
-        if art.format_version >= 6:
-            model.roll_coef_ = np.asarray(a["roll/coef"], np.float64)
-            model.roll_intercept_ = float(a["roll/intercept"])
-            if model.roll_coef_.shape != model.yaw_coef_.shape:
-                raise ValueError("roll/coef does not match the canvas and yaw_pool_px")
+        model.yaw_coef_ = np.asarray(a["yaw/coef"], np.float64)
+        model.yaw_intercept_ = float(a["yaw/intercept"])
+        side = config.reference.canvas // config.views.yaw_pool_px
+        if model.yaw_coef_.shape != (side * side * geometry.n_bins,):
+            raise ValueError("yaw/coef does not match the canvas and yaw_pool_px")
+        model.roll_coef_ = np.asarray(a["roll/coef"], np.float64)
+        model.roll_intercept_ = float(a["roll/intercept"])
+        if model.roll_coef_.shape != model.yaw_coef_.shape:
+            raise ValueError("roll/coef does not match the canvas and yaw_pool_px")
         n_lm = model.pdm_.n_points
         if config.refine.n_stages:
             model.refiner_ = Refiner.from_arrays(a, "refine/", n_lm, geometry.dim,
                                                  config.refine.n_stages)
         model.aligned_ = [
-            Refiner.from_arrays(a, f"refine/aligned/{k}/", n_lm,
-                                model.aligned_geometry.dim, 1)
+            Refiner.from_arrays(a, f"refine/aligned/{k}/", n_lm, model.aligned_geometry.dim, 1)
             for k in range(config.refine.aligned_stages)]
         det = {k[len("detector/"):]: v for k, v in a.items() if k.startswith("detector/")}
         if det:
             model.detector = FaceDetector.from_arrays(det)
     except (KeyError, TypeError, ValueError) as exc:
         raise ArtefactError(f"{path} is a 'drmf' artefact but incomplete or inconsistent "
-                            f"({exc}): {TRAIN_HINT}") from None
+                            f"({exc}): {RETRAIN_HINT}") from None
     model.provenance_ = art.provenance
     model.metrics_ = art.metrics
     return model
+
+
+def _read_view(a: dict[str, np.ndarray], name: str, config: DRMFConfig) -> ViewModel:
+    """The view ``name`` of the arrays ``a`` (KeyError or ValueError if incomplete)."""
+    pre = f"views/{name}/"
+    n_stages = len(a[pre + "cascade/weights"])
+    view = ViewModel(
+        name=name, yaw=float(a[pre + "yaw"]),
+        experts=PatchExperts.from_arrays(a, pre + "experts/", geometry_of(config)),
+        pca_mean=np.asarray(a[pre + "pca/mean"], np.float32),
+        pca_components=np.asarray(a[pre + "pca/components"], np.float32),
+        n_components=np.asarray(a[pre + "pca/n_components"]),
+        stage_weights=np.asarray(a[pre + "cascade/weights"], np.float64),
+        stage_bias=np.asarray(a[pre + "cascade/bias"], np.float64),
+        app_mean=np.asarray(a[pre + "appearance/mean"], np.float32),
+        app_components=np.asarray(a[pre + "appearance/components"], np.float32),
+        stage_appearance=np.asarray(a[pre + "cascade/appearance"]).astype(bool),
+        init_coef=np.asarray(a[pre + "init"], np.float64),
+        stage_fine=np.asarray(a[pre + "cascade/fine"]).astype(bool),
+        fine_pca_mean=np.asarray(a[pre + "pca_fine/mean"], np.float32),
+        fine_pca_components=np.asarray(a[pre + "pca_fine/components"], np.float32),
+        fine_n_components=np.asarray(a[pre + "pca_fine/n_components"]))
+    if len(view.stage_appearance) != n_stages:
+        raise ValueError(f"{pre}cascade/appearance has the wrong length")
+    if view.init_coef.shape != (2, view.stage_bias.shape[1]):
+        raise ValueError(f"{pre}init has the wrong shape")
+    if len(view.stage_fine) != n_stages:
+        raise ValueError(f"{pre}cascade/fine has the wrong length")
+    if view.stage_fine.any():
+        view.fine_experts = view.experts.with_geometry(geometry_of(config, fine=True))
+    return view

@@ -80,20 +80,17 @@ class DRMF:
     pdm_ : PDM
     views_ : list of ViewModel
         In the order left, frontal, right.
-    yaw_coef_ : (D,) float64 or None
+    yaw_coef_ : (D,) float64
         Ridge regressor from :func:`yaw_features` of the box's canvas to the face's yaw
-        (radians), with ``yaw_intercept_``; None in models before format 4 (every view is
-        fitted).
+        (radians), with ``yaw_intercept_`` (None before training or loading).
     refiner_ : Refiner or None
-        The free-landmark refinement of a DRMF fit (None without refinement stages or in
-        models before format 5).
-    roll_coef_ : (D,) float64 or None
+        The free-landmark refinement of a DRMF fit (None without refinement stages).
+    roll_coef_ : (D,) float64
         Ridge regressor from :func:`yaw_features` of the box's canvas to the face's roll
-        (radians), with ``roll_intercept_``; None in models before format 6 (the canvas stays
-        upright).
+        (radians), with ``roll_intercept_`` (None before training or loading).
     aligned_ : list of Refiner
         One single-stage refiner per refinement stage in the aligned canvas (see
-        ``refine.aligned_stages``; none in models before format 6).
+        ``refine.aligned_stages``).
     detector : FaceDetector or None
         Maps OpenCV detections to tight landmark boxes (None when trained without).
     provenance_, metrics_ : dict
@@ -306,8 +303,8 @@ class DRMF:
         box = np.asarray(box, np.float64)
         frame = self.init_params(box, 0.0, 0)
         fmap = self.features(gray, frame, flip_width)
-        roll = np.nan if upright else self.estimate_roll(fmap)
-        if not abs(roll) > np.radians(self.config.views.roll_min_deg):  # NaN: no regressor
+        roll = 0.0 if upright else self.estimate_roll(fmap)
+        if not abs(roll) > np.radians(self.config.views.roll_min_deg):
             return frame, fmap
         centre = box[:2] + box[2:] / 2.0
         frame[3] = roll
@@ -387,27 +384,28 @@ class DRMF:
 
     def estimate_yaw(self, fmap: np.ndarray) -> float:
         """The face's yaw (radians) estimated from the HOG map of its box's canvas (see
-        ``yaw_coef_``); NaN for a model without the regressor."""
-        if self.yaw_coef_ is None:
-            return float("nan")
-        x = yaw_features(fmap, self.config.views.yaw_pool_px)
-        return float(x @ self.yaw_coef_ + self.yaw_intercept_)
+        ``yaw_coef_``)."""
+        return self._regressed_angle(fmap, self.yaw_coef_, self.yaw_intercept_)
 
     def estimate_roll(self, fmap: np.ndarray) -> float:
         """The face's roll (radians, the PDM's ``rz``) estimated from the HOG map of its
-        box's canvas (see ``roll_coef_``); NaN for a model without the regressor."""
-        if self.roll_coef_ is None:
-            return float("nan")
+        box's canvas (see ``roll_coef_``)."""
+        return self._regressed_angle(fmap, self.roll_coef_, self.roll_intercept_)
+
+    def _regressed_angle(self, fmap: np.ndarray, coef: np.ndarray | None,
+                         intercept: float) -> float:
+        if coef is None:
+            raise NotFittedError("DRMF used before fit or load: " + TRAIN_HINT)
         x = yaw_features(fmap, self.config.views.yaw_pool_px)
-        return float(x @ self.roll_coef_ + self.roll_intercept_)
+        return float(x @ coef + intercept)
 
     def kept_views(self, fmap: np.ndarray) -> list[ViewModel]:
         """The views fitted to the face of this canvas HOG map: the ``views.keep`` whose
-        centres are nearest :meth:`estimate_yaw`, in model order (all of them with keep 0,
-        at least as many as views, or no regressor); only the nearest if it is within
+        centres are nearest :meth:`estimate_yaw`, in model order (all of them with keep 0 or
+        at least as many as views); only the nearest if it is within
         ``views.single_within_deg``."""
         keep = self.config.views.keep
-        if not keep or keep >= len(self.views_) or self.yaw_coef_ is None:
+        if not keep or keep >= len(self.views_):
             return list(self.views_)
         yaw = self.estimate_yaw(fmap)
         distance = np.array([abs(v.yaw - yaw) for v in self.views_])
@@ -521,7 +519,7 @@ class DRMF:
         Raises
         ------
         ArtefactError
-            Missing file, another format, a newer version, or missing arrays.
+            Missing file, another format, another version, or missing arrays.
         """
         return read_drmf(path, cls)
 

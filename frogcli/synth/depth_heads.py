@@ -186,33 +186,47 @@ def rasterise(points: np.ndarray, faces: np.ndarray, intr: DepthIntrinsics,
                    intr.fy * points[:, 1] / z + intr.cy], axis=1)
     tri = uv[faces]                                           # (F, 3, 2)
     tz = z[faces]
-    lo = np.ceil(tri.min(axis=1) - 0.5).astype(np.int64)      # pixel centres at integers
-    hi = np.floor(tri.max(axis=1) + 0.5).astype(np.int64)
-    lo = np.maximum(lo, 0)
-    hi = np.minimum(hi, [w - 1, h - 1])
+    # pixel centres at integers: only those inside a triangle's bounding box can be in it
+    lo = np.maximum(np.ceil(tri.min(axis=1) - 1e-9).astype(np.int64), 0)
+    hi = np.minimum(np.floor(tri.max(axis=1) + 1e-9).astype(np.int64), [w - 1, h - 1])
     size = np.maximum(hi - lo + 1, 0)
     count = size[:, 0] * size[:, 1]
-    keep = (count > 0) & (tz.min(axis=1) > 0)
-    tri, tz, lo, size, count = tri[keep], tz[keep], lo[keep], size[keep], count[keep]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    den = (b[:, 1] - c[:, 1]) * (a[:, 0] - c[:, 0]) + (c[:, 0] - b[:, 0]) * (a[:, 1] - c[:, 1])
+    keep = (count > 0) & (tz.min(axis=1) > 0) & (np.abs(den) > 1e-12)
+    tri, lo, size, count, den = tri[keep], lo[keep], size[keep], count[keep], den[keep]
+    inv_z = 1.0 / tz[keep]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    # barycentric coordinates are affine in the pixel: their gradients once per triangle
+    g1 = np.stack([b[:, 1] - c[:, 1], c[:, 0] - b[:, 0]], axis=1) / den[:, None]
+    g2 = np.stack([c[:, 1] - a[:, 1], a[:, 0] - c[:, 0]], axis=1) / den[:, None]
     fid = np.repeat(np.arange(count.size), count)
     local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
     px = lo[fid, 0] + local % size[fid, 0]
     py = lo[fid, 1] + local // size[fid, 0]
-    a, b, c = tri[fid, 0], tri[fid, 1], tri[fid, 2]
-    den = (b[:, 1] - c[:, 1]) * (a[:, 0] - c[:, 0]) + (c[:, 0] - b[:, 0]) * (a[:, 1] - c[:, 1])
-    ok = np.abs(den) > 1e-12
-    den = np.where(ok, den, 1.0)
-    l1 = ((b[:, 1] - c[:, 1]) * (px - c[:, 0]) + (c[:, 0] - b[:, 0]) * (py - c[:, 1])) / den
-    l2 = ((c[:, 1] - a[:, 1]) * (px - c[:, 0]) + (a[:, 0] - c[:, 0]) * (py - c[:, 1])) / den
+    dx = px - c[fid, 0]
+    dy = py - c[fid, 1]
+    l1 = g1[fid, 0] * dx + g1[fid, 1] * dy
+    l2 = g2[fid, 0] * dx + g2[fid, 1] * dy
     l3 = 1.0 - l1 - l2
-    inside = ok & (l1 >= -1e-9) & (l2 >= -1e-9) & (l3 >= -1e-9)  # shared edges: no cracks
+    inside = (l1 >= -1e-9) & (l2 >= -1e-9) & (l3 >= -1e-9)  # shared edges: no cracks
+    f = fid[inside]
     # perspective-correct depth: 1/z is affine in the image
-    inv = l1 / tz[fid, 0] + l2 / tz[fid, 1] + l3 / tz[fid, 2]
-    depth = 1.0 / inv[inside]
+    depth = 1.0 / (l1[inside] * inv_z[f, 0] + l2[inside] * inv_z[f, 1]
+                   + l3[inside] * inv_z[f, 2])
     flat = py[inside] * w + px[inside]
-    before = zbuf.copy()
-    np.minimum.at(zbuf.reshape(-1), flat, depth)
-    return zbuf < before
+    # the nearest surface of each pixel: sorted by pixel, then depth, the first of each
+    order = np.lexsort((depth, flat))
+    flat, depth = flat[order], depth[order]
+    first = np.ones(flat.size, bool)
+    first[1:] = flat[1:] != flat[:-1]
+    flat, depth = flat[first], depth[first]
+    zflat = zbuf.reshape(-1)
+    won = depth < zflat[flat]
+    zflat[flat[won]] = depth[won]
+    mask = np.zeros(h * w, bool)
+    mask[flat[won]] = True
+    return mask.reshape(h, w)
 
 
 def _rays(intr: DepthIntrinsics, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
@@ -286,23 +300,28 @@ def sensor(zbuf: np.ndarray, intr: DepthIntrinsics, rng: np.random.Generator,
         fb = intr.fx * KINECT_BASELINE_MM
         disparity = np.round(8.0 * fb / np.maximum(noisy, 1.0)) / 8.0
         noisy = fb / np.maximum(disparity, 1e-6)
+    # edges and normals in float32 and OpenCV: exact enough for the hole masks, and the
+    # most time of a render went here in float64
+    z32 = z.astype(np.float32)
     holes = np.zeros(z.shape, bool)
     # depth edges: the projector's shadow and the matcher's failures
-    edge = np.zeros(z.shape, bool)
-    jump = 40.0
-    edge[:, 1:] |= np.abs(np.diff(z, axis=1)) > jump
-    edge[1:, :] |= np.abs(np.diff(z, axis=0)) > jump
+    jump = np.float32(40.0)
+    edge = np.zeros(z.shape, np.uint8)
+    edge[:, 1:] |= np.abs(np.diff(z32, axis=1)) > jump
+    edge[1:, :] |= np.abs(np.diff(z32, axis=0)) > jump
     if cfg.edge_hole_px > 0:
         kernel = np.ones((1, 2 * cfg.edge_hole_px + 1), np.uint8)
-        edge = cv2.dilate(edge.astype(np.uint8), kernel).astype(bool)
-        holes |= edge & (rng.random(z.shape) < 0.7)
-    # grazing angles, from the ideal depth's normals
-    gy, gx = np.gradient(z)
-    zs = np.maximum(z, 1.0)
-    nx = gx * intr.fx / zs
-    ny = gy * intr.fy / zs
-    cos = 1.0 / np.sqrt(1.0 + nx * nx + ny * ny)
-    holes |= valid & (cos < cfg.grazing_cos) & ~edge
+        edge = cv2.dilate(edge, kernel)
+        holes |= edge.astype(bool) & (rng.random(z.shape) < 0.7)
+    # grazing angles, from the ideal depth's normals (central differences, as np.gradient):
+    # cos < g  <=>  |n_xy|^2 > 1 / g^2 - 1
+    gy = cv2.Sobel(z32, cv2.CV_32F, 0, 1, ksize=1, borderType=cv2.BORDER_REPLICATE)
+    gx = cv2.Sobel(z32, cv2.CV_32F, 1, 0, ksize=1, borderType=cv2.BORDER_REPLICATE)
+    zs = np.maximum(z32, np.float32(1.0))
+    nx = gx * np.float32(0.5 * intr.fx) / zs
+    ny = gy * np.float32(0.5 * intr.fy) / zs
+    grazing = (nx * nx + ny * ny) > np.float32(1.0 / cfg.grazing_cos ** 2 - 1.0)
+    holes |= valid & grazing & ~edge.astype(bool)
     if cfg.blob_holes > 0:
         seeds = (rng.random(z.shape) < cfg.blob_holes / 12.0).astype(np.uint8)
         holes |= cv2.dilate(seeds, np.ones((3, 3), np.uint8), iterations=1).astype(bool)

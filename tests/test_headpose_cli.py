@@ -128,6 +128,16 @@ def test_headpose_compares_fanelli_on_the_same_frames(shared_data: Path, forest:
     fanelli = rows[1]
     assert fanelli["detection_rate"] == 1.0
     assert fanelli["yaw_mae"] == pytest.approx(19.15 - 16.60, abs=0.02)
+    # frog eval passes the stride sweep and Fanelli's trees to the head-pose kind
+    result = run("eval", "--dataset", root / "fanelli-frames", "--model", forest,
+                 "--fanelli-trees", root / "fanelli-forest", "--stride", "8,10", "--json")
+    assert result.exit_code == 0, result.output
+    sweep = json.loads(result.stdout)["sweep"]
+    assert [(r["model"], r["stride"]) for r in sweep] == [
+        (str(forest), 8), ("fanelli", 8), (str(forest), 10), ("fanelli", 10)]
+    assert sweep[1]["yaw_mae"] == pytest.approx(19.15 - 16.60, abs=0.02)
+    assert_one_line_error(run("eval", "--dataset", root / "fanelli-frames", "--stride", "x"),
+                          "--stride 'x'")
 
 
 def test_headpose_errors(tmp_path: Path) -> None:

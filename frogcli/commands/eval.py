@@ -8,6 +8,7 @@ import typer
 
 from frogcli import console
 from frogcli.commands.common import ForceOption, JsonOption, QuietOption, handle_errors
+from frogcli.commands.headpose import parse_strides
 from frogcli.errors import ConfigError
 from frogcli.evaluation.datasets import EvalOptions, evaluate_datasets, kinds
 
@@ -52,6 +53,12 @@ def register(app: typer.Typer) -> None:
                                  "windows)."),
         run: Path | None = typer.Option(None, "--run", help="Output folder of frog run "
                                         "(tracking: tracks.txt, run.json, detections.jsonl)."),
+        stride: str | None = typer.Option(None, "--stride", help="Head-pose depth: patch "
+                                          "stride in px, or a sweep 4,6,8,10 (default: "
+                                          "inference.stride)."),
+        fanelli_trees: Path | None = typer.Option(None, "--fanelli-trees", help="Head-pose "
+                                                  "depth: folder of Fanelli's original trees, "
+                                                  "run on the same frames.", file_okay=False),
         force: bool = ForceOption,
         json_out: bool = JsonOption,
         quiet: bool = QuietOption,
@@ -73,7 +80,8 @@ def register(app: typer.Typer) -> None:
             "negatives": negatives or None, "experts": experts, "model": model,
             "methods": _split(methods), "max_disparity": max_disparity,
             "fitters": _split(fitters), "init": init, "norm": norm, "points": points,
-            "seed": seed, "run": run,
+            "seed": seed, "run": run, "fanelli_trees": fanelli_trees,
+            "strides": parse_strides(stride) if stride else None,
         }
         options = EvalOptions(rig=rig, output=output, force=force, extra=extra)
         reports = evaluate_datasets(datasets, options, kind)

@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 from frogcli.errors import ConfigError
-from frogcli.features.depth import Integrals, patch_valid_counts
+from frogcli.features.depth import Integrals
 from frogcli.io.biwi import DepthIntrinsics, check_depth_image
 from frogcli.models.headpose import HeadPoseForest
 
@@ -182,20 +182,25 @@ def estimate_head_pose(depth: np.ndarray, intr: DepthIntrinsics, forest: HeadPos
     t0 = time.perf_counter()
     depth = check_depth_image(depth, "depth frame")
     pw, ph = forest.patch_size
-    z = depth.astype(np.float64)
-    z[z >= cfg.max_depth_mm] = 0
-    integrals = Integrals(cv2.integral(z)[None], cv2.integral((z > 0).astype(np.uint8),
-                                                              sdepth=cv2.CV_64F)[None])
+    z = np.where(depth < cfg.max_depth_mm, depth, 0).astype(np.uint16)
+    # one two-channel integral (depth, valid) is the forest's complex look-up table as it
+    # is: real = depth sums, imaginary = valid counts, no copy
+    both = cv2.integral(np.dstack([z, (z > 0).astype(np.uint16)]), sdepth=cv2.CV_64F)
+    table = both.reshape(-1).view(np.complex128)
+    integrals = Integrals(both[None, :, :, 0], both[None, :, :, 1])
     y0, x0 = patch_grid(z, pw, ph, cfg.stride)
     keep = z[y0 + ph // 2, x0 + pw // 2] > 0
     y0, x0 = y0[keep], x0[keep]
-    keep = patch_valid_counts(integrals, y0, x0, pw, ph) > (pw * ph) // 10
+    count = both[:, :, 1]
+    filled = (count[y0 + ph, x0 + pw] - count[y0, x0 + pw] - count[y0 + ph, x0]
+              + count[y0, x0])
+    keep = filled > (pw * ph) // 10
     y0, x0 = y0[keep], x0[keep]
     t1 = time.perf_counter()
-    patch, leaves = _cascade(forest, integrals, y0, x0, cfg.mean_prob_threshold)
+    patch, leaves = _cascade(forest, integrals, y0, x0, cfg.mean_prob_threshold, table)
     t2 = time.perf_counter()
     cv, cu = y0[patch] + ph // 2, x0[patch] + pw // 2
-    zc = z[cv, cu]
+    zc = z[cv, cu].astype(np.float64)
     centres = np.stack([zc * (cu - intr.cx) / intr.fx, zc * (cv - intr.cy) / intr.fy, zc], 1)
     votes, traces = cast_votes(leaves, forest, centres.astype(np.float32), cfg)
     t3 = time.perf_counter()
@@ -208,7 +213,8 @@ def estimate_head_pose(depth: np.ndarray, intr: DepthIntrinsics, forest: HeadPos
 
 
 def _cascade(forest: HeadPoseForest, integrals: Integrals, y0: np.ndarray, x0: np.ndarray,
-             mean_prob: float) -> tuple[np.ndarray, np.ndarray]:
+             mean_prob: float, table: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Leaves of the patches that can still vote, trees group by group.
 
     A patch votes only when its leaves' mean ``p(head)`` over the T trees reaches
@@ -216,6 +222,11 @@ def _cascade(forest: HeadPoseForest, integrals: Integrals, y0: np.ndarray, x0: n
     is dropped as soon as that is below (it cannot vote): the votes are exactly those of
     running every tree on every patch, for a fraction of the work (most patches are not on
     a head).
+
+    Parameters
+    ----------
+    table : ndarray, optional
+        :meth:`HeadPoseForest.lookup_table` of ``integrals`` (made here when not given).
 
     Returns
     -------
@@ -229,7 +240,8 @@ def _cascade(forest: HeadPoseForest, integrals: Integrals, y0: np.ndarray, x0: n
     leaves = np.zeros((y0.size, n_trees), np.int32)
     total = np.zeros(y0.size)
     need = mean_prob * n_trees - 1e-9
-    table = forest.lookup_table(integrals)
+    if table is None:
+        table = forest.lookup_table(integrals)
     # trees in groups (2, 3, the rest): fewer numpy calls than one tree at a time, and
     # most patches are dropped after the first group
     bounds = sorted({0, min(2, n_trees), min(5, n_trees), n_trees})

@@ -3,7 +3,6 @@ artefact round trip, metrics."""
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import cv2
@@ -365,63 +364,17 @@ def test_learned_term_of_the_wrong_size_is_refused(tiny_model: OrientationExpert
         OrientationExperts.load(path)
 
 
-def _saved_as_version(model: OrientationExperts, path: Path, version: int,
-                      attrs: tuple[str, ...], arrays: tuple[str, ...] = ()) -> OrientationExperts:
-    """``model`` written as an older format would have it (without ``attrs`` / ``arrays``),
-    then loaded."""
-    model.save(path)
+def test_a_file_without_a_layout_attribute_is_incomplete(tiny_model: OrientationExperts,
+                                                         tmp_path: Path) -> None:
+    """Format 5 always writes the term's layout: a file without one is refused, not read
+    with a guess."""
+    path = tmp_path / "experts.h5"
+    tiny_model.save(path)
     with h5py.File(path, "r+") as h5:
-        for key in arrays:
-            del h5[key]
-        for key in attrs:
-            del h5.attrs[key]
-        h5.attrs["frog_format_version"] = version
-    return OrientationExperts.load(path)
-
-
-def test_format_1_artefact_still_loads(tmp_path: Path) -> None:
-    """Format 1 (four-class linear term on HOG + signed HOG) files load and predict as before."""
-    config = ExpertsModelConfig(
-        train=TrainSection(C=0.1, random_negatives=600, max_rounds=1, orientation_head=False,
-                           orientation_classes=4, orientation_map="linear",
-                           orientation_learned=False),
-        calibration=CalibrationSection(random_negatives=400))
-    model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
-                                           person_windows(12, 2), clutter_images(3, 3))
-    loaded = _saved_as_version(
-        model, tmp_path / "v1.h5", 1, ("orientation_head", "orientation_colour_weight",
-                                       "orientation_map", "orientation_detail",
-                                       "orientation_map_steps"), ("calibration/orient_split",))
-    assert loaded.term_map_ == "linear" and not loaded.term_head_
-    windows = person_windows(3, 9).windows
-    np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
-                               atol=1e-12)
-
-
-def test_format_2_artefact_reads_the_head_from_the_model_window(
-        tiny_model: OrientationExperts, tmp_path: Path) -> None:
-    """A v2 file (no orientation_detail) reads the head blocks from the 48×96 window."""
-    loaded = _saved_as_version(tiny_model, tmp_path / "v2.h5", 2, ("orientation_detail",))
-    assert loaded.term_detail_ == 1
-    windows = person_windows(3, 9).windows
-    assert loaded.detail_windows(windows) is None
-    raw = loaded.features(windows)
-    assert raw.shape[1] == loaded.term_dims_ + loaded.learned_dims_
-    assert np.all(np.isclose(loaded.orientation_pdf(windows).sum(axis=1), 1.0))
-
-
-def test_format_3_artefact_maps_with_two_steps(tmp_path: Path) -> None:
-    """A v3 file (no orientation_map_steps) maps the term's features with two frequencies."""
-    config = dataclasses.replace(TINY, train=dataclasses.replace(
-        TINY.train, orientation_map_steps=2, orientation_head=False, orientation_learned=False))
-    model = OrientationExperts(config).fit(person_windows(30, 0), clutter_images(6, 1),
-                                           person_windows(12, 2), clutter_images(3, 3))
-    assert model.term_coef_.shape[1] == 3 * model.term_dims_
-    loaded = _saved_as_version(model, tmp_path / "v3.h5", 3, ("orientation_map_steps",))
-    assert loaded.term_map_steps_ == 2 and loaded.term_dims_ == model.term_dims_
-    windows = person_windows(3, 9).windows
-    np.testing.assert_allclose(loaded.orientation_pdf(windows), model.orientation_pdf(windows),
-                               atol=1e-12)
+        del h5.attrs["orientation_map_steps"]
+    with pytest.raises(ArtefactError, match=r"incomplete.*orientation_map_steps.*retrain with "
+                                            r"frog train-experts"):
+        OrientationExperts.load(path)
 
 
 def test_orientation_term_reads_the_source_window_at_twice_the_size(

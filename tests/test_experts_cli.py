@@ -14,7 +14,9 @@ from typer.testing import CliRunner
 
 from frogcli.cli import app
 from frogcli.features.hog import WindowConvention
+from frogcli.models.experts import EXPERTS_FORMAT_VERSION
 from frogcli.synth.people import clutter_images, person_windows, write_peds_folders
+from tests.cli_helpers import assert_one_line_error, run
 
 runner = CliRunner()
 TINY_SET = ["--set", "train.random_negatives=600", "--set", "train.max_rounds=1",
@@ -148,6 +150,20 @@ def test_classify_other_format(tmp_path: Path, windows_dir: Path) -> None:
     not_h5.write_text("hello")
     result = runner.invoke(app, ["classify", "--experts", str(not_h5), str(windows_dir)])
     _one_line_error(result, "not an HDF5 artefact")
+
+
+def test_classify_refuses_an_older_format(tiny_experts: Path, windows_dir: Path,
+                                          tmp_path: Path) -> None:
+    """One format per kind: a real artefact stamped version 4 is one line naming its
+    version, the one this frog reads, and how to retrain."""
+    old = tmp_path / "old.h5"
+    shutil.copy(tiny_experts, old)
+    with h5py.File(old, "r+") as h5:
+        h5.attrs["frog_format_version"] = 4
+    assert_one_line_error(run("classify", "--experts", old, windows_dir), str(old),
+                          "'orientation-experts' format version 4",
+                          f"reads version {EXPERTS_FORMAT_VERSION}",
+                          "retrain with frog train-experts")
 
 
 def test_eval_person_windows(tiny_experts: Path, windows_dir: Path, tmp_path: Path) -> None:

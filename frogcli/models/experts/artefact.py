@@ -24,10 +24,11 @@ if TYPE_CHECKING:
     from frogcli.models.experts.model import OrientationExperts
 
 EXPERTS_FORMAT = "orientation-experts"
-EXPERTS_FORMAT_VERSION = 5  # 5: the learned term; 4: orientation_map_steps (older files: 2)
+#: The one layout this frog reads and writes: an older or newer file is a one-line error.
+EXPERTS_FORMAT_VERSION = 5
 #: File name of the shipped default model in the package's resources/models/.
 DEFAULT_FILE = "experts-default.h5"
-_FIX = "train one with frog train-experts -o experts.h5, or pass --experts default"
+_FIX = "retrain with frog train-experts -o experts.h5, or pass --experts default"
 
 
 def experts_artefact(model: OrientationExperts, provenance: dict | None = None,
@@ -91,10 +92,12 @@ def read_experts(path: Path | str, cls: type[OrientationExperts]) -> Orientation
     Raises
     ------
     ArtefactError
-        Missing, foreign or newer file, or missing arrays.
+        Missing or foreign file, a format version other than ``EXPERTS_FORMAT_VERSION``
+        (naming both, and how to retrain), or missing or inconsistent arrays.
     """
     path = resolve_model_path(path, DEFAULT_FILE, "experts", "frog train-experts")
-    art = read_artefact(path, EXPERTS_FORMAT, EXPERTS_FORMAT_VERSION, hint=_FIX)
+    art = read_artefact(path, EXPERTS_FORMAT, EXPERTS_FORMAT_VERSION, hint=_FIX,
+                        min_version=EXPERTS_FORMAT_VERSION)
     try:
         a, arr = art.attrs, art.arrays
         window = WindowConvention(int(a["window_width"]), int(a["window_height"]),
@@ -113,18 +116,17 @@ def read_experts(path: Path | str, cls: type[OrientationExperts]) -> Orientation
         model.person_intercept_ = float(np.ravel(arr["calibration/person_intercept"])[0])
         model.orient_coef_ = np.asarray(arr["calibration/orient_coef"], float)
         model.orient_intercept_ = np.asarray(arr["calibration/orient_intercept"], float)
-        if "calibration/orient_split" in arr:  # absent in format 1: four classes
-            model.orient_split_ = np.asarray(arr["calibration/orient_split"], float)
-        if "orientation/coef" in arr:
+        model.orient_split_ = np.asarray(arr["calibration/orient_split"], float)
+        if "orientation/coef" in arr:  # trained with train.orientation_term
             model.term_coef_ = np.asarray(arr["orientation/coef"], np.float32)
             model.term_intercept_ = np.asarray(arr["orientation/intercept"], np.float32)
-            model.orientation_signed_ = bool(a.get("orientation_signed", False))
-            model.term_head_ = bool(a.get("orientation_head", False))
-            model.term_colour_weight_ = float(a.get("orientation_colour_weight", 5.0))
-            model.term_map_ = str(a.get("orientation_map", "linear"))
-            model.term_detail_ = int(a.get("orientation_detail", 1))
-            model.term_map_steps_ = int(a.get("orientation_map_steps", 2))
-        for k in range(int(a.get("learned_boxes", 0))):  # format 5
+            model.orientation_signed_ = bool(a["orientation_signed"])
+            model.term_head_ = bool(a["orientation_head"])
+            model.term_colour_weight_ = float(a["orientation_colour_weight"])
+            model.term_map_ = str(a["orientation_map"])
+            model.term_detail_ = int(a["orientation_detail"])
+            model.term_map_steps_ = int(a["orientation_map_steps"])
+        for k in range(int(a.get("learned_boxes", 0))):  # with train.orientation_learned
             params = PatchDictionaryParams(
                 centroids=int(a["learned_centroids"]), patch=int(a["learned_patch"]),
                 width=int(a["learned_width"]),

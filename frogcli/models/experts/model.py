@@ -318,7 +318,8 @@ class OrientationExperts:
         Raises
         ------
         ArtefactError
-            Missing, foreign or newer file, or missing arrays.
+            Missing or foreign file, another format version than this frog's (one line
+            naming both, and how to retrain), or missing arrays.
         """
         return read_experts(path, cls)
 

@@ -220,6 +220,10 @@ def test_forest_artefact_errors(tmp_path: Path) -> None:
     write_artefact(tmp_path / "new.h5", Artefact(format="headpose-forest", format_version=9))
     with pytest.raises(ArtefactError, match="format version 9"):
         HeadPoseForest.load(tmp_path / "new.h5")
+    write_artefact(tmp_path / "old.h5", Artefact(format="headpose-forest", format_version=0))
+    with pytest.raises(ArtefactError, match=r"format version 0, this frog .* reads version 1: "
+                                            r"retrain with frog train-headpose"):
+        HeadPoseForest.load(tmp_path / "old.h5")
     with pytest.raises(DataError, match="no head patch"):
         patches = sample_patches(np.zeros((100, 100), np.uint16), 500, 500, 50, 50,
                                  np.array([0, 0, 900.0]), np.zeros(3), None,

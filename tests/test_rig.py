@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from frogcli.errors import DataError, OutputExistsError
+from frogcli.errors import ArtefactError, DataError, OutputExistsError
 from frogcli.geometry.calibration import StereoFit, essential_fundamental, project, rectify
 from frogcli.geometry.rig import StereoRig
 from frogcli.io.rig import read_rig, write_rig
@@ -55,6 +55,20 @@ def test_round_trip(tmp_path: Path, suffix: str, distortion: str) -> None:
     _assert_same(rig, read_rig(path))
     with pytest.raises(OutputExistsError):
         write_rig(path, rig)
+
+
+def test_older_h5_rig_is_refused(tmp_path: Path) -> None:
+    """One format per kind: an HDF5 rig older than RIG_FORMAT_VERSION is one line naming
+    both versions and how to re-create it."""
+    import h5py
+
+    path = tmp_path / "rig.h5"
+    write_rig(path, _rig())
+    with h5py.File(path, "r+") as h5:
+        h5.attrs["frog_format_version"] = 0
+    with pytest.raises(ArtefactError, match=r"'stereo-rig' format version 0, this frog .* "
+                                            r"reads version 1: re-create it with frog calibrate"):
+        read_rig(path)
 
 
 def test_yaml_is_plain_opencv(tmp_path: Path) -> None:

@@ -86,7 +86,8 @@ def read_rig(path: Path) -> StereoRig:
     if not path.is_file():
         raise DataError(f"rig file {path} does not exist: run frog calibrate first or fix --rig")
     if path.suffix.lower() in (".h5", ".hdf5"):
-        art = read_artefact(path, RIG_FORMAT, RIG_FORMAT_VERSION, hint=_FIX)
+        art = read_artefact(path, RIG_FORMAT, RIG_FORMAT_VERSION, hint=_FIX,
+                            min_version=RIG_FORMAT_VERSION)
         values = dict(art.arrays)
         values.update(art.attrs)
         return _from_values(path, values)

@@ -49,7 +49,7 @@ from frogcli.io.artefacts import Artefact, read_artefact, resolve_model_path, wr
 FOREST_FORMAT = "headpose-forest"
 FOREST_FORMAT_VERSION = 1
 DEFAULT_FILE = "headpose-default.h5"
-_FIX = "train one with frog train-headpose"
+_FIX = "retrain with frog train-headpose"
 WEIGHTINGS = ("interleaved", "linear", "exponential")
 _REG_EPS = 1.0  # mm² / deg² added to covariances: a side with one patch stays finite
 _MASK_BUDGET = 16_000_000  # split-mask elements evaluated at once (float32: 64 MB)
@@ -339,11 +339,13 @@ class HeadPoseForest:
         Raises
         ------
         ArtefactError
-            Missing, foreign, newer or incomplete file.
+            Missing, foreign or incomplete file, or another format version than
+            ``FOREST_FORMAT_VERSION``.
         """
         path = resolve_model_path(path, DEFAULT_FILE, "head-pose forest",
                                   "frog train-headpose --synthetic 3000")
-        art = read_artefact(path, FOREST_FORMAT, FOREST_FORMAT_VERSION, hint=_FIX)
+        art = read_artefact(path, FOREST_FORMAT, FOREST_FORMAT_VERSION, hint=_FIX,
+                            min_version=FOREST_FORMAT_VERSION)
         arr = art.arrays
         try:
             forest = cls()
@@ -354,7 +356,7 @@ class HeadPoseForest:
                                                  "n_samples")},
                 arr["roots"], (art.attrs["patch_width"], art.attrs["patch_height"]))
         except KeyError as exc:
-            raise ArtefactError(f"{path} lacks {exc.args[0]}: re-create it ({_FIX})") from None
+            raise ArtefactError(f"{path} lacks {exc.args[0]}: {_FIX}") from None
         forest.metadata_ = {"config": art.config, "provenance": art.provenance,
                             "metrics": art.metrics, "created": art.created}
         return forest

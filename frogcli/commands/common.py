@@ -21,8 +21,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 ConfigOption = typer.Option(None, "--config", help="YAML file overriding the defaults in "
                             "configs/.", dir_okay=False)
-SetOption = typer.Option([], "--set", help="Override one config key, e.g. --set "
-                         "rectify.alpha=0.5 (repeatable).", metavar="KEY=VALUE")
+SetOption = typer.Option([], "--set", help="Override one config key as SECTION.KEY=VALUE "
+                         "(the keys are those of --config's YAML; repeatable).",
+                         metavar="KEY=VALUE")
 ForceOption = typer.Option(False, "--force", "-f", help="Overwrite existing outputs.")
 QuietOption = typer.Option(False, "--quiet", "-q", help="No progress bars or messages.")
 JsonOption = typer.Option(False, "--json", help="Print one JSON object on stdout.")

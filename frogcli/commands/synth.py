@@ -41,8 +41,8 @@ def parse_count(text: str) -> tuple[int, int]:
 
 
 def register(app: typer.Typer) -> None:
-    synth = typer.Typer(name="synth", help="Generated data: stereo pedestrian sequences with "
-                        "ground truth.", no_args_is_help=True)
+    synth = typer.Typer(name="synth", help="Generated data with ground truth: stereo "
+                        "pedestrian sequences, depth frames of heads.", no_args_is_help=True)
     app.add_typer(synth, name="synth")
 
     @synth.command("stereo-sequence")

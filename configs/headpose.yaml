@@ -2,18 +2,22 @@
 # frogcli/pipelines/headpose/train.py; a test checks).
 
 # the regression forest (Fanelli et al.): trees, depth limit, smallest node that is split,
-# patch side (px), largest test rectangle side (px), random rectangle pairs x thresholds per
-# node, gain weighting (interleaved | linear: U_C + alpha max(p_head - t_p, 0) U_R |
-# exponential: U_C + (1 - exp(-depth / lam)) U_R), share of the patches per tree, and the
-# seed of every random choice (renders, patches, trees): same seed, same forest
+# patch side (px), largest test rectangle side (px), random rectangles of the test pool
+# (a patch keeps the mean depth of each: 2 bytes apiece), random pool-rectangle pairs x
+# thresholds per node, patches a big node picks its test on, gain weighting (interleaved |
+# linear: U_C + alpha max(p_head - t_p, 0) U_R | exponential: U_C + (1 - exp(-depth / lam))
+# U_R), share of the patches per tree, and the seed of every random choice (renders,
+# patches, pool, trees): same seed, same forest
 forest:
   n_trees: 10
   max_depth: 15
   min_samples: 20
   patch: 80
   max_rect: 40
+  pool: 2048
   n_tests: 200
   n_thresholds: 8
+  split_samples: 4096
   weighting: linear
   alpha: 1.0
   t_p: 0.8

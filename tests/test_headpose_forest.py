@@ -12,19 +12,21 @@ import yaml
 
 from frogcli.errors import ArtefactError, DataError, NotFittedError
 from frogcli.features.depth import (
-    corner_offsets,
+    Integrals,
     integral_images,
-    pair_test_matrix,
+    random_rects,
+    rect_means,
     rect_pair_values,
-    rect_pair_values_at,
 )
 from frogcli.io.artefacts import Artefact, write_artefact
 from frogcli.io.biwi import KINECT, angles_to_rotation
 from frogcli.models.headpose import (
+    MEAN_SCALE,
     ForestConfig,
     HeadPoseForest,
     concat_patches,
     objective,
+    rect_pool,
     regression_entropy,
     sample_patches,
     split_gains,
@@ -68,17 +70,43 @@ def test_rectangle_means_against_brute_force() -> None:
                       for a, b, r in zip(y0, x0, rects, strict=True)])
     ours = rect_pair_values(integ, np.zeros(n, np.int64), y0, x0, rects)
     np.testing.assert_allclose(ours, brute, rtol=1e-12, atol=1e-6)
-    fast = rect_pair_values_at(integ.depth.ravel(), integ.count.ravel(), y0 * 71 + x0,
-                          corner_offsets(rects, 71))
-    np.testing.assert_allclose(fast, brute, rtol=1e-12, atol=1e-6)
-    # the training path: a stack of patch crops, every test on every patch, float32
-    crops = np.stack([img[a:a + 30, b:b + 30] for a, b in zip(y0[:20], x0[:20], strict=True)])
-    stack = integral_images(crops.astype(np.float32), dtype=np.float32)
-    small = rects[:15].copy()
-    matrix = pair_test_matrix(stack, np.arange(20), small)
-    expect = np.array([[1000 * (_brute_mean(c, 0, 0, r[:4]) - _brute_mean(c, 0, 0, r[4:]))
-                        for r in small] for c in crops])
-    np.testing.assert_allclose(matrix, expect, rtol=1e-5, atol=0.5)  # 0.5 µm
+    # the training path: the mean of every pool rectangle at every patch corner
+    pool = random_rects(rng, 40, 30, 14)
+    assert pool[:, 2:].min() >= 1 and (pool[:, :2] + pool[:, 2:]).max() <= 30
+    means = rect_means(integ, y0[:20], x0[:20], pool)
+    expect = np.array([[_brute_mean(img, a, b, r) for r in pool]
+                       for a, b in zip(y0[:20], x0[:20], strict=True)])
+    np.testing.assert_allclose(means, expect, rtol=1e-12, atol=1e-9)
+
+
+def test_training_patches_hold_the_pool_means_of_the_inference_tests() -> None:
+    """A training patch's pair values are the inference test values within 1/16 mm."""
+    rng = np.random.default_rng(8)
+    depth = rng.integers(600, 1500, size=(120, 160)).astype(np.uint16)
+    depth[rng.random(depth.shape) < 0.2] = 0
+    cfg = ForestConfig(patch=40, max_rect=20, pool=64, seed=3)
+    pool = rect_pool(cfg)
+    np.testing.assert_array_equal(pool, rect_pool(cfg))            # seeded
+    assert not np.array_equal(pool, rect_pool(dataclasses.replace(cfg, seed=4)))
+    mask = np.zeros(depth.shape, bool)
+    mask[40:80, 60:100] = True
+    patches = sample_patches(depth, 500, 500, 80, 60, np.array([0, 0, 1000.0]),
+                             np.array([1.0, 2.0, 3.0]), mask, rng, 10, 10, pool, patch=40)
+    assert len(patches) == 20 and patches.is_head.sum() == 10
+    assert patches.means.dtype == np.uint16 and patches.offsets.dtype == np.float32
+    # the corners of the patches, from their centres' offsets (fx = 500, cx = 80, z = 1000)
+    zc = 1000.0 - patches.offsets[:, 2]
+    u = np.rint((0.0 - patches.offsets[:, 0]) * 500 / zc + 80).astype(int) - 20
+    v = np.rint((0.0 - patches.offsets[:, 1]) * 500 / zc + 60).astype(int) - 20
+    pairs = np.concatenate([pool[:10], pool[10:20]], axis=1)
+    exact = rect_pair_values(integral_images(depth.astype(np.float64)), np.zeros((20, 1), int),
+                             v[:, None], u[:, None], pairs[None])
+    stored = 1000.0 / MEAN_SCALE * (patches.means[:, :10].astype(float)
+                                    - patches.means[:, 10:20])
+    np.testing.assert_allclose(stored, exact, atol=1000.0 / MEAN_SCALE)
+    other = dataclasses.replace(patches, rects=rect_pool(dataclasses.replace(cfg, seed=4)))
+    with pytest.raises(DataError, match="different test pools"):
+        concat_patches([patches, other])
 
 
 def test_classification_gain_on_hand_made_splits() -> None:
@@ -186,33 +214,40 @@ def test_render_is_seeded_and_head_lies_at_the_pose(template: Mesh) -> None:
 
 @pytest.mark.shared_data
 def test_training_is_deterministic_and_round_trips(template: Mesh, tmp_path: Path) -> None:
-    cfg = TrainHeadPoseConfig(forest=ForestConfig(n_trees=2, max_depth=6, n_tests=30,
-                                                  n_thresholds=3, seed=4))
+    cfg = TrainHeadPoseConfig(forest=ForestConfig(n_trees=3, max_depth=6, n_tests=30,
+                                                  n_thresholds=3, pool=256,
+                                                  split_samples=200, seed=4))
     patches = synthetic_patches(8, template, cfg, seed=4)
     assert patches.is_head.any() and (~patches.is_head).any()
+    np.testing.assert_array_equal(synthetic_patches(8, template, cfg, 4, n_jobs=2).means,
+                                  patches.means)                 # rendered in 2 processes
     one = HeadPoseForest(cfg.forest).fit(patches)
-    two = HeadPoseForest(cfg.forest).fit(patches)
-    for name in ("rects_", "threshold_", "left_", "p_head_", "mean_"):
+    two = HeadPoseForest(cfg.forest).fit(patches, n_jobs=2)       # grown in 2 processes
+    names = ("rects_", "threshold_", "left_", "right_", "leaf_", "p_head_", "mean_", "cov_",
+             "trace_", "n_samples_", "roots_")
+    for name in names:
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
-    other = HeadPoseForest(dataclasses.replace(cfg.forest, seed=5)).fit(patches)
-    assert not np.array_equal(other.threshold_, one.threshold_)
+    other = HeadPoseForest(dataclasses.replace(cfg.forest, seed=5))
+    with pytest.raises(DataError, match="another test pool"):
+        other.fit(patches)
     one.save(tmp_path / "f.h5", provenance={"n": 8})
     back = HeadPoseForest.load(tmp_path / "f.h5")
-    np.testing.assert_array_equal(back.rects_, one.rects_)
-    np.testing.assert_array_equal(back.cov_, one.cov_)
+    for name in names:
+        np.testing.assert_array_equal(getattr(back, name), getattr(one, name))
     assert back.metadata_["provenance"] == {"n": 8}
-    # the same leaves for the same patches
-    leaves = one.apply(patches.integrals, np.zeros(len(patches), np.int64),
-                       np.zeros(len(patches), np.int64), np.arange(len(patches)))
-    np.testing.assert_array_equal(back.apply(patches.integrals, np.zeros(len(patches),
-                                  np.int64), np.zeros(len(patches), np.int64),
-                                  np.arange(len(patches))), leaves)
+    # the tests' rectangles are pool rectangles, inside the patch
+    rects = one.rects_[one.left_ >= 0].reshape(-1, 4)
+    assert {tuple(r) for r in rects} <= {tuple(r) for r in patches.rects}
+    frame = render_frame(template, np.random.default_rng([4, 0]), cfg.synth)
+    integ = integral_images(frame.depth.astype(np.float64))
+    y0, x0 = np.mgrid[0:400:20, 0:560:20].reshape(2, -1)
+    np.testing.assert_array_equal(back.apply(integ, y0, x0), one.apply(integ, y0, x0))
 
 
 def test_forest_artefact_errors(tmp_path: Path) -> None:
     with pytest.raises(NotFittedError):
-        HeadPoseForest().apply(integral_images(np.ones((4, 4))), np.zeros(1, int),
-                               np.zeros(1, int))
+        HeadPoseForest().apply(Integrals(np.ones((1, 5, 5)), np.ones((1, 5, 5))),
+                               np.zeros(1, int), np.zeros(1, int))
     write_artefact(tmp_path / "other.h5", Artefact(format="stereo-rig", format_version=1))
     with pytest.raises(ArtefactError, match="'stereo-rig' artefact, expected "
                                             "'headpose-forest'"):
@@ -221,14 +256,15 @@ def test_forest_artefact_errors(tmp_path: Path) -> None:
     with pytest.raises(ArtefactError, match="format version 9"):
         HeadPoseForest.load(tmp_path / "new.h5")
     write_artefact(tmp_path / "old.h5", Artefact(format="headpose-forest", format_version=0))
-    with pytest.raises(ArtefactError, match=r"format version 0, this frog .* reads version 1: "
+    with pytest.raises(ArtefactError, match=r"format version 0, this frog .* reads version 2: "
                                             r"retrain with frog train-headpose"):
         HeadPoseForest.load(tmp_path / "old.h5")
     with pytest.raises(DataError, match="no head patch"):
+        cfg = ForestConfig(patch=80)
         patches = sample_patches(np.zeros((100, 100), np.uint16), 500, 500, 50, 50,
                                  np.array([0, 0, 900.0]), np.zeros(3), None,
-                                 np.random.default_rng(0), 5, 5)
-        HeadPoseForest(ForestConfig(patch=80)).fit(concat_patches([patches]))
+                                 np.random.default_rng(0), 5, 5, rect_pool(cfg))
+        HeadPoseForest(cfg).fit(concat_patches([patches]))
 
 
 def test_find_heads_threshold_and_keep_share() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import typer
@@ -44,6 +45,9 @@ def register(app: typer.Typer) -> None:
         holdout: int = typer.Option(0, "--holdout", help="Score the forest on this many fresh "
                                     "renders (seed + 1, wider head shapes) and store the "
                                     "numbers in the file.", min=0),
+        jobs: int | None = typer.Option(None, "--jobs", help="Worker processes that render "
+                                        "and grow trees (default: the CPUs this process may "
+                                        "use); the same forest for any number.", min=1),
         config_file: Path | None = ConfigOption,
         overrides: list[str] = SetOption,
         force: bool = ForceOption,
@@ -56,7 +60,7 @@ def register(app: typer.Typer) -> None:
         and the head's angles; each node keeps the best random rectangle-pair test by the
         chosen gain weighting. The same seed gives the same forest.
 
-        Example: frog train-headpose --synthetic 3000 --holdout 100 -o forest.h5
+        Example: frog train-headpose --synthetic 3000 --holdout 100 --jobs 2 -o forest.h5
         """
         from frogcli.pipelines.headpose import TrainHeadPoseConfig
         from frogcli.pipelines.headpose import train_headpose as train
@@ -70,8 +74,11 @@ def register(app: typer.Typer) -> None:
                                                                             **changes))
         config.forest.check()
         check_writable(output, force)
+        n_jobs = jobs or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                          else os.cpu_count() or 1)
         with console.stage_progress() as progress:
-            trained = train(config, synthetic, tuple(biwi_dirs), template, holdout, progress)
+            trained = train(config, synthetic, tuple(biwi_dirs), template, holdout, progress,
+                            n_jobs)
         trained.forest.save(output, force, trained.provenance, trained.metrics,
                             config_to_dict(config))
         summary = {"output": str(output), "provenance": trained.provenance,
@@ -84,7 +91,8 @@ def register(app: typer.Typer) -> None:
                 ("patches", f"{trained.provenance['patches']} "
                  f"({trained.provenance['head_patches']} on the head)"),
                 ("leaves", int(forest.p_head_.size)),
-                ("time", f"{trained.metrics['train_seconds']} s")]
+                ("time", f"{trained.metrics['patch_seconds']} s patches, "
+                 f"{trained.metrics['train_seconds']} s trees, {trained.metrics['jobs']} jobs")]
         held = trained.metrics.get("holdout")
         if held:
             rows.append(("held-out renders", _summary_text(held)))

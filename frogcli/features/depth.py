@@ -8,6 +8,11 @@ of the depth and of the valid-pixel mask, so a rectangle costs 8 look-ups whatev
 Rectangles are ``(x, y, w, h)`` in px relative to the patch's top-left corner and cover
 columns ``x .. x+w-1`` and rows ``y .. y+h-1``. A rectangle without valid pixels has mean 0
 (Fanelli's code divides by ``max(1, count)``).
+
+Training draws its tests from a pool of random rectangles (:func:`random_rects`): each
+training patch keeps the mean depth of every pool rectangle (:func:`rect_means`), a few KB,
+instead of its integral images (52 KB at 80 × 80 px), and a test is a pair of pool
+rectangles, two look-ups per patch instead of sixteen.
 """
 
 from __future__ import annotations
@@ -122,13 +127,6 @@ def rect_pair_values(integrals: Integrals, source: np.ndarray, y0: np.ndarray, x
     return DEPTH_SCALE * (s1 / np.maximum(n1, 1.0) - s2 / np.maximum(n2, 1.0))
 
 
-def patch_valid_counts(integrals: Integrals, y0: np.ndarray, x0: np.ndarray, width: int,
-                       height: int) -> np.ndarray:
-    """Valid pixels in each ``width × height`` patch at ``(x0, y0)`` of image 0."""
-    rect = np.array([0, 0, width, height])
-    return rect_sums(integrals.count, np.zeros_like(y0), y0, x0, rect)
-
-
 def corner_offsets(rects: np.ndarray, row_stride: int) -> np.ndarray:
     """Flat offsets of the 8 integral-image corners of rectangle pairs from a patch corner.
 
@@ -150,69 +148,52 @@ def corner_offsets(rects: np.ndarray, row_stride: int) -> np.ndarray:
     return corners.reshape(-1, 8)
 
 
-def rect_pair_values_at(depth_flat: np.ndarray, count_flat: np.ndarray, base: np.ndarray,
-                   offsets: np.ndarray) -> np.ndarray:
-    """:func:`rect_pair_values` from precomputed corners (the inference fast path).
+def random_rects(rng: np.random.Generator, count: int, patch: int, max_rect: int
+                 ) -> np.ndarray:
+    """Random rectangles inside a ``patch × patch`` square.
 
     Parameters
     ----------
-    depth_flat, count_flat : (M,) float64
-        Raveled integral images of one image.
-    base : (A,) int64
-        Flat index of each patch's top-left corner (``y0 * (W+1) + x0``).
-    offsets : (A, 8) int64
-        :func:`corner_offsets` of each patch's test.
+    rng : numpy.random.Generator
+    count : int
+    patch, max_rect : int
+        Square side and largest rectangle side (px); sides are uniform in ``1..max_rect``,
+        positions uniform where the rectangle fits.
 
     Returns
     -------
-    (A,) float64 test values (µm).
+    (count, 4) int64 ``(x, y, w, h)`` (px, relative to the square's top-left corner).
     """
-    idx = base[:, None] + offsets
-    s = depth_flat[idx]
-    n = count_flat[idx]
-    s1 = s[:, 3] - s[:, 1] - s[:, 2] + s[:, 0]
-    s2 = s[:, 7] - s[:, 5] - s[:, 6] + s[:, 4]
-    n1 = n[:, 3] - n[:, 1] - n[:, 2] + n[:, 0]
-    n2 = n[:, 7] - n[:, 5] - n[:, 6] + n[:, 4]
-    return DEPTH_SCALE * (s1 / np.maximum(n1, 1.0) - s2 / np.maximum(n2, 1.0))
+    size = rng.integers(1, max_rect + 1, size=(count, 2))
+    pos = (rng.random((count, 2)) * (patch - size + 1)).astype(np.int64)
+    return np.concatenate([pos, size], axis=1)
 
 
-def pair_test_matrix(integrals: Integrals, sources: np.ndarray, rects: np.ndarray,
-                     max_elements: int = 4_000_000) -> np.ndarray:
-    """Every test on every patch of a stack: the training path.
+def rect_means(integrals: Integrals, y0: np.ndarray, x0: np.ndarray, rects: np.ndarray
+               ) -> np.ndarray:
+    """Mean depth over the valid pixels of every rectangle at every patch corner of image 0.
 
     Parameters
     ----------
     integrals : Integrals
-        A stack of patch integrals (S, P+1, P+1); each patch's corner is (0, 0).
-    sources : (n,) int
-        Patches of the stack.
-    rects : (K, 8) int
-        The tests' rectangle pairs.
-    max_elements : int
-        Look-ups per chunk of patches (bounds the memory).
+        Of one depth image (mm).
+    y0, x0 : (n,) int
+        Patch top-left corners (px).
+    rects : (R, 4) int
+        ``(x, y, w, h)`` relative to the corner.
 
     Returns
     -------
-    (n, K) test values (µm) in the integrals' precision (float32 for patch stacks),
-    equal to :func:`rect_pair_values` up to rounding.
+    (n, R) float64 mean depth (mm); 0 where a rectangle has no valid pixel.
     """
-    h1, w1 = integrals.depth.shape[1], integrals.depth.shape[2]
-    offsets = corner_offsets(rects, w1)                        # (K, 8)
-    depth_flat = integrals.depth.reshape(-1)
-    count_flat = integrals.count.reshape(-1)
-    base = np.asarray(sources, np.int64) * (h1 * w1)
-    out = np.empty((base.size, offsets.shape[0]), dtype=depth_flat.dtype)
-    step = max(1, max_elements // (8 * offsets.shape[0]))
-    for start in range(0, base.size, step):
-        idx = base[start:start + step, None, None] + offsets[None]
-        s = depth_flat[idx]
-        n = count_flat[idx]
-        s1 = s[..., 3] - s[..., 1] - s[..., 2] + s[..., 0]
-        s2 = s[..., 7] - s[..., 5] - s[..., 6] + s[..., 4]
-        n1 = n[..., 3] - n[..., 1] - n[..., 2] + n[..., 0]
-        n2 = n[..., 7] - n[..., 5] - n[..., 6] + n[..., 4]
-        one = n.dtype.type(1)
-        out[start:start + step] = (s1 / np.maximum(n1, one) - s2 / np.maximum(n2, one)) \
-            * n.dtype.type(DEPTH_SCALE)
-    return out
+    w1 = integrals.depth.shape[2]
+    r = np.asarray(rects, np.int64)
+    tl = r[:, 1] * w1 + r[:, 0]
+    bl = tl + r[:, 3] * w1
+    corners = np.stack([tl, tl + r[:, 2], bl, bl + r[:, 2]], axis=1)        # (R, 4)
+    idx = (np.asarray(y0, np.int64) * w1 + np.asarray(x0, np.int64))[:, None, None] + corners
+    s = integrals.depth[0].reshape(-1)[idx]
+    n = integrals.count[0].reshape(-1)[idx]
+    total = s[..., 3] - s[..., 1] - s[..., 2] + s[..., 0]
+    valid = n[..., 3] - n[..., 1] - n[..., 2] + n[..., 0]
+    return total / np.maximum(valid, 1.0)

@@ -1,10 +1,14 @@
 """Training a head-pose forest (``frog train-headpose``): its settings, training patches from
 renders (and their mirrored frames) or labelled Biwi folders, and the held-out renders it is
-scored on.
+scored on. Renders are independent (frame ``i`` from ``(seed, i)``), so they are made in
+worker processes when asked, with the same patches as one after the other.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import signal
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -19,6 +23,7 @@ from frogcli.models.headpose import (
     HeadPoseForest,
     PatchSet,
     concat_patches,
+    rect_pool,
     sample_patches,
 )
 from frogcli.pipelines.headpose.estimate import HeadPoseConfig, estimate_head_pose
@@ -82,28 +87,66 @@ def mirror_frame(depth: np.ndarray, head_mask: np.ndarray | None, center_mm: np.
 
 def _frame_patches(depth: np.ndarray, mask: np.ndarray | None, centre: np.ndarray,
                    angles: np.ndarray, intr: DepthIntrinsics, config: TrainHeadPoseConfig,
-                   rng: np.random.Generator) -> list[PatchSet]:
+                   rng: np.random.Generator, rects: np.ndarray) -> list[PatchSet]:
     pc = config.patches
     views = [(depth, mask, centre, angles)]
     if pc.mirror:
         views.append(mirror_frame(depth, mask, centre, angles, intr))
     return [sample_patches(d, intr.fx, intr.fy, intr.cx, intr.cy, c, a, m, rng, pc.n_head,
-                           pc.n_other, config.forest.patch, config.inference.max_depth_mm,
-                           pc.head_radius_mm) for d, m, c, a in views]
+                           pc.n_other, rects, config.forest.patch,
+                           config.inference.max_depth_mm, pc.head_radius_mm)
+            for d, m, c, a in views]
 
 
-def synthetic_patches(n_frames: int, template: Mesh, config: TrainHeadPoseConfig,
-                      seed: int, progress: Callable[[int, int], None] | None = None
-                      ) -> PatchSet:
-    """Patches of ``n_frames`` renders (frame ``i`` from ``(seed, i)``), with head masks."""
+_RENDER_JOB: dict = {}   # what forked render workers inherit: template, config, seed, pool
+
+
+def _render_patches(frames: range) -> PatchSet:
+    template, config, seed, rects = _RENDER_JOB["args"]
     sets = []
-    for i in range(n_frames):
+    for i in frames:
         rng = np.random.default_rng([seed, i])
         frame = render_frame(template, rng, config.synth)
         sets += _frame_patches(frame.depth, frame.head_mask, frame.pose.center_mm,
-                               frame.pose.angles_deg, KINECT, config, rng)
-        if progress is not None:
-            progress(i + 1, n_frames)
+                               frame.pose.angles_deg, KINECT, config, rng, rects)
+    return concat_patches(sets)
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is the parent's to handle
+
+
+def synthetic_patches(n_frames: int, template: Mesh, config: TrainHeadPoseConfig,
+                      seed: int, progress: Callable[[int, int], None] | None = None,
+                      n_jobs: int = 1) -> PatchSet:
+    """Patches of ``n_frames`` renders (frame ``i`` from ``(seed, i)``), with head masks.
+
+    Parameters
+    ----------
+    n_jobs : int
+        Worker processes rendering at once (the same patches for any number).
+    """
+    rects = rect_pool(config.forest)
+    _RENDER_JOB["args"] = (template, config, seed, rects)
+    chunk = 25
+    chunks = [range(i, min(i + chunk, n_frames)) for i in range(0, n_frames, chunk)]
+    sets: list[PatchSet] = []
+    try:
+        if n_jobs > 1 and len(chunks) > 1 and "fork" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("fork")
+            with ctx.Pool(min(n_jobs, len(chunks)), initializer=_ignore_sigint) as pool:
+                for part, frames in zip(pool.imap(_render_patches, chunks), chunks,
+                                        strict=True):
+                    sets.append(part)
+                    if progress is not None:
+                        progress(frames.stop, n_frames)
+        else:
+            for frames in chunks:
+                sets.append(_render_patches(frames))
+                if progress is not None:
+                    progress(frames.stop, n_frames)
+    finally:
+        _RENDER_JOB.clear()
     return concat_patches(sets)
 
 
@@ -118,13 +161,14 @@ def dataset_patches(frames: list[DepthFrame], config: TrainHeadPoseConfig, seed:
         A frame without ground truth.
     """
     sets = []
+    rects = rect_pool(config.forest)
     for i, frame in enumerate(frames):
         if frame.truth is None:
             raise DataError(f"{frame.depth} has no _pose.txt / _pose.bin: training needs the "
                             "truth of every frame")
         rng = np.random.default_rng([seed, i])
         sets += _frame_patches(read_depth(frame.depth), None, frame.truth.center_mm,
-                               frame.truth.angles_deg, frame.intrinsics, config, rng)
+                               frame.truth.angles_deg, frame.intrinsics, config, rng, rects)
         if progress is not None:
             progress(i + 1, len(frames))
     return concat_patches(sets)
@@ -160,7 +204,8 @@ class TrainedForest:
 def train_headpose(config: TrainHeadPoseConfig, synthetic: int = 0,
                    biwi_dirs: tuple[Path, ...] = (), template_path: Path | None = None,
                    holdout: int = 0,
-                   progress: Callable[[str, int, int], None] | None = None) -> TrainedForest:
+                   progress: Callable[[str, int, int], None] | None = None,
+                   n_jobs: int = 1) -> TrainedForest:
     """Train a forest on ``synthetic`` renders and/or labelled Biwi folders.
 
     Parameters
@@ -176,6 +221,8 @@ def train_headpose(config: TrainHeadPoseConfig, synthetic: int = 0,
         Fresh renders (seed ``forest.seed + 1``, other heads) scored after training.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    n_jobs : int
+        Worker processes for rendering and growing (the same forest for any number).
 
     Raises
     ------
@@ -183,6 +230,7 @@ def train_headpose(config: TrainHeadPoseConfig, synthetic: int = 0,
         Nothing to train on, unreadable data, or no head patch.
     """
     seed = config.forest.seed
+    start = time.perf_counter()
     report = progress or (lambda stage, done, total: None)
     sets, provenance = [], {"seed": seed, "synthetic_frames": synthetic,
                             "biwi_dirs": [str(d) for d in biwi_dirs]}
@@ -192,7 +240,7 @@ def train_headpose(config: TrainHeadPoseConfig, synthetic: int = 0,
         template = read_obj(template_path)
         provenance["template"] = str(template_path)
         sets.append(synthetic_patches(synthetic, template, config, seed,
-                                      lambda d, t: report("rendering", d, t)))
+                                      lambda d, t: report("rendering", d, t), n_jobs))
     for k, folder in enumerate(biwi_dirs):
         frames = biwi_dataset(folder)
         provenance.setdefault("biwi_frames", []).append(len(frames))
@@ -201,12 +249,15 @@ def train_headpose(config: TrainHeadPoseConfig, synthetic: int = 0,
                                     lambda d, t, stage=stage: report(stage, d, t)))
     if not sets:
         raise DataError("nothing to train on: pass --synthetic N and/or --biwi-dir DIR")
-    patches = concat_patches(sets)
+    patches = sets[0] if len(sets) == 1 else concat_patches(sets)
+    patch_seconds = time.perf_counter() - start
     provenance["patches"] = len(patches)
     provenance["head_patches"] = int(patches.is_head.sum())
     forest = HeadPoseForest(config.forest).fit(
-        patches, lambda d, t: report(f"growing {config.forest.n_trees} trees", d, t))
-    metrics: dict[str, Any] = {"train_seconds": round(forest.train_seconds_, 1)}
+        patches, lambda d, t: report(f"growing {config.forest.n_trees} trees", d, t), n_jobs)
+    metrics: dict[str, Any] = {"patch_seconds": round(patch_seconds, 1),
+                               "train_seconds": round(forest.train_seconds_, 1),
+                               "jobs": n_jobs}
     if holdout > 0:
         template = template or read_obj(Path(template_path) if template_path
                                         else default_template_path())

@@ -18,7 +18,11 @@ _write_image = disparity.write_image
 
 def _write_then_block(path, image) -> None:
     _write_image(path, image)
-    time.sleep(60)
+    # Short sleeps, not one long one: a SIGINT the kernel hands to one of OpenCV's worker
+    # threads sets Python's flag without waking the main thread's sleep, which would then
+    # hold the interrupt for the whole sleep (seen once in a loaded full-suite run).
+    for _ in range(600):
+        time.sleep(0.1)
 
 
 if __name__ == "__main__":

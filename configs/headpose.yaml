@@ -57,7 +57,9 @@ synth:
 # leaf and mean p(head) of a voting patch, clustering radius 236.4 / cluster_ratio mm,
 # mean-shift radius 236.4 / ms_ratio mm, votes a head needs (x trees / stride^2; Fanelli:
 # 400, too many for our forests' sparser votes), mean-shift
-# iterations and seeds, clusters, heads per frame, share of the lowest-trace votes averaged
+# iterations and seeds, clusters, heads per frame, share of the lowest-trace votes averaged,
+# floor (deg^2) added to the leaves' angle variances of the precision-weighted angle mean
+# (0: the plain mean, Fanelli's; his trees have no variances and always get it)
 inference:
   stride: 8
   max_depth_mm: 2000.0
@@ -72,3 +74,4 @@ inference:
   max_clusters: 20
   max_heads: 1
   keep_share: 1.0
+  angle_floor_deg2: 16.0

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from frogcli.errors import ArtefactError, DataError, NotFittedError
+from frogcli.errors import ArtefactError, ConfigError, DataError, NotFittedError
 from frogcli.features.depth import (
     Integrals,
     integral_images,
@@ -286,6 +286,31 @@ def test_find_heads_threshold_and_keep_share() -> None:
     assert find_heads(votes, traces, 10, stride4) == []
     kept = find_heads(votes, traces, 10, HeadPoseConfig(keep_share=0.2))
     assert kept[0].n_votes == 150 and np.allclose(kept[0].center_mm, a[:30, :3].mean(0))
+
+
+def test_precision_weighted_angles() -> None:
+    """Sure votes (variance 1 deg²) at yaw 40 and vague ones (900 deg²) at 0: the precision-
+    weighted mean stays near 40, the plain mean (floor 0, or a NaN variance as in Fanelli's
+    trees) is their average; centres are the plain mean either way."""
+    rng = np.random.default_rng(3)
+    centres = rng.normal([0, 0, 900], 3, (100, 3))
+    angles = np.zeros((100, 3))
+    angles[:50, 1] = 40.0
+    votes = np.hstack([centres, angles])
+    var = np.r_[np.full(50, 1.0), np.full(50, 900.0)][:, None].repeat(3, 1)
+    traces = np.full(100, 100.0)
+    cfg = HeadPoseConfig(stride=8, head_threshold=10, angle_floor_deg2=16.0)
+    (head,) = find_heads(votes, traces, 10, cfg, var)
+    w = np.r_[np.full(50, 1 / 17), np.full(50, 1 / 916)]
+    assert head.angles_deg[1] == pytest.approx(40 * w[:50].sum() / w.sum())
+    assert head.angles_deg[1] > 38
+    np.testing.assert_allclose(head.center_mm, centres.mean(0))
+    plain = HeadPoseConfig(stride=8, head_threshold=10, angle_floor_deg2=0.0)
+    assert find_heads(votes, traces, 10, plain, var)[0].angles_deg[1] == pytest.approx(20)
+    var[0, 0] = np.nan
+    assert find_heads(votes, traces, 10, cfg, var)[0].angles_deg[1] == pytest.approx(20)
+    with pytest.raises(ConfigError):
+        HeadPoseConfig(angle_floor_deg2=-1).check()
 
 
 @pytest.mark.shared_data

@@ -23,7 +23,12 @@ trees), so that his forest run here gives his numbers:
    the original); the seed that gathers most votes wins;
 7. clusters are taken from the largest; one with fewer than
    ``round(head_threshold * trees / stride²)`` votes ends the list. A head is the mean of
-   its cluster's votes, or of the ``keep_share`` of them with the smallest leaf trace.
+   its cluster's votes, or of the ``keep_share`` of them with the smallest leaf trace; its
+   angles, with ``angle_floor_deg2 > 0`` and leaves that know their angle variances (ours,
+   not Fanelli's), are the precision-weighted mean of the votes' angles (each leaf a
+   Gaussian: weight ``1 / (variance + floor)`` per angle), which keeps the leaves that saw
+   a narrow range of poses from being outvoted by the vague ones (held-out renders, 3000-
+   render forest: yaw / roll MAE 19.9 / 13.3 -> 15.2 / 11.0 deg).
 
 This module is the estimator of one frame; running it over folders of frames is
 :mod:`.frames`, training a forest :mod:`.train`.
@@ -72,6 +77,10 @@ class HeadPoseConfig:
     ms_iterations, ms_seeds, max_clusters, max_heads : int
     keep_share : float
         Share of a cluster's votes (smallest trace first) averaged into the head.
+    angle_floor_deg2 : float
+        Added to each leaf's angle variances (deg²) in the precision-weighted angle mean;
+        0 gives the plain mean (Fanelli's). Leaves without variances (Fanelli's files)
+        always give the plain mean.
     """
 
     stride: int = 8
@@ -87,6 +96,7 @@ class HeadPoseConfig:
     max_clusters: int = 20
     max_heads: int = 1
     keep_share: float = 1.0
+    angle_floor_deg2: float = 16.0
 
     def check(self) -> None:
         """Raise :class:`ConfigError` on values that cannot run."""
@@ -94,6 +104,8 @@ class HeadPoseConfig:
             raise ConfigError(f"stride {self.stride} must be at least 1 px")
         if not 0 < self.keep_share <= 1:
             raise ConfigError(f"keep_share {self.keep_share} must be in (0, 1]")
+        if self.angle_floor_deg2 < 0:
+            raise ConfigError(f"angle_floor_deg2 {self.angle_floor_deg2} must be >= 0")
         if min(self.ms_seeds, self.max_clusters, self.max_heads, self.ms_iterations) < 1:
             raise ConfigError("ms_seeds, max_clusters, max_heads and ms_iterations must be "
                               "at least 1")
@@ -202,9 +214,10 @@ def estimate_head_pose(depth: np.ndarray, intr: DepthIntrinsics, forest: HeadPos
     cv, cu = y0[patch] + ph // 2, x0[patch] + pw // 2
     zc = z[cv, cu].astype(np.float64)
     centres = np.stack([zc * (cu - intr.cx) / intr.fx, zc * (cv - intr.cy) / intr.fy, zc], 1)
-    votes, traces = cast_votes(leaves, forest, centres.astype(np.float32), cfg)
+    votes, traces, angle_var = cast_votes(leaves, forest, centres.astype(np.float32), cfg,
+                                          angle_variances=True)
     t3 = time.perf_counter()
-    heads = find_heads(votes, traces, forest.n_trees, cfg)
+    heads = find_heads(votes, traces, forest.n_trees, cfg, angle_var)
     t4 = time.perf_counter()
     ms = {"prepare": t1 - t0, "forest": t2 - t1, "votes": t3 - t2, "cluster": t4 - t3,
           "total": t4 - t0}
@@ -255,7 +268,7 @@ def _cascade(forest: HeadPoseForest, integrals: Integrals, y0: np.ndarray, x0: n
 
 
 def cast_votes(leaves: np.ndarray, forest: HeadPoseForest, centres: np.ndarray,
-               cfg: HeadPoseConfig) -> tuple[np.ndarray, np.ndarray]:
+               cfg: HeadPoseConfig, angle_variances: bool = False) -> tuple[np.ndarray, ...]:
     """Votes of the patches, in patch order then tree order.
 
     Parameters
@@ -271,6 +284,9 @@ def cast_votes(leaves: np.ndarray, forest: HeadPoseForest, centres: np.ndarray,
         Head centre (mm) and pitch, yaw, roll (deg).
     traces : (V,) float64
         The voting leaves' traces.
+    angle_var : (V, 3) float64
+        With ``angle_variances``: the voting leaves' pitch, yaw, roll variances (deg²;
+        NaN where the forest does not know them).
     """
     p = forest.p_head_[leaves]
     ok = (p.mean(axis=1, keepdims=True) >= cfg.mean_prob_threshold) \
@@ -279,6 +295,9 @@ def cast_votes(leaves: np.ndarray, forest: HeadPoseForest, centres: np.ndarray,
     leaf = leaves[pi, ti]
     votes = forest.mean_[leaf].copy()
     votes[:, :3] += centres[pi]
+    if angle_variances:
+        angle_var = np.diagonal(forest.cov_[leaf, 1], axis1=1, axis2=2).astype(np.float64)
+        return votes, forest.trace_[leaf], angle_var
     return votes, forest.trace_[leaf]
 
 
@@ -358,7 +377,8 @@ class _OpenCvRng:
 
 
 def find_heads(votes: np.ndarray, traces: np.ndarray, n_trees: int,
-               cfg: HeadPoseConfig) -> list[HeadEstimate]:
+               cfg: HeadPoseConfig, angle_var: np.ndarray | None = None
+               ) -> list[HeadEstimate]:
     """Heads from votes: clustering, mean shift from several seeds, vote threshold.
 
     Parameters
@@ -369,6 +389,9 @@ def find_heads(votes: np.ndarray, traces: np.ndarray, n_trees: int,
         Leaf trace of each vote (for ``keep_share``).
     n_trees : int
         Trees of the forest (the vote threshold scales with it).
+    angle_var : (V, 3) float, optional
+        Leaf angle variances of the votes (deg²): with ``cfg.angle_floor_deg2 > 0`` and no
+        NaN among a head's votes, its angles are their precision-weighted mean.
     """
     if votes.shape[0] == 0:
         return []
@@ -399,5 +422,10 @@ def find_heads(votes: np.ndarray, traces: np.ndarray, n_trees: int,
             keep = max(1, round(cfg.keep_share * chosen.size))
             chosen = chosen[np.argsort(traces[chosen], kind="stable")[:keep]]
         mean = votes[chosen].mean(axis=0)
+        if angle_var is not None and cfg.angle_floor_deg2 > 0:
+            var = angle_var[chosen]
+            if not np.isnan(var).any():
+                weight = 1.0 / (var + cfg.angle_floor_deg2)
+                mean[3:] = (votes[chosen, 3:] * weight).sum(axis=0) / weight.sum(axis=0)
         heads.append(HeadEstimate(mean[:3], mean[3:], int(refined[c].size)))
     return heads

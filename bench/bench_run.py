@@ -13,7 +13,10 @@
    OpenCV's default HOG people detector with SORT (``bench/peers.py``) on the same frames.
 
 Usage: python bench/bench_run.py [--frames N] [--seeds 11,12] [--out out/bench-run]
-                                [--skip-speed] [--skip-accuracy] [--skip-real]
+                                [--experts FILE] [--set KEY=VALUE] [--skip-speed]
+                                [--skip-accuracy] [--skip-real]
+
+``--experts`` runs another experts file (e.g. a retrained candidate) on the same sequences.
 """
 
 from __future__ import annotations
@@ -95,11 +98,14 @@ def sgbm_ms(seq: Path, repeats: int = 3) -> float:
     return statistics.median(times)
 
 
+RUN_SETS: list[str] = []   # --set overrides of configs/run.yaml for every run
+
+
 def frog_run(seq: Path, out: Path, experts: str, images: bool = False,
              max_frames: int | None = None) -> dict:
     request = RunRequest(None if images else seq, seq if images else None, None, None,
                          not images, experts, out, max_frames=max_frames, force=True)
-    return run_sequence(request, load_config(RunConfig, "run")).summary
+    return run_sequence(request, load_config(RunConfig, "run", None, RUN_SETS)).summary
 
 
 def tracking(seq: Path, run: Path) -> dict:
@@ -137,13 +143,13 @@ def bench_accuracy(people: Path, experts: str, out: Path, frames: int,
             for k in keys))
 
 
-def bench_real(out: Path) -> None:
+def bench_real(out: Path, experts: str = "default") -> None:
     tud = shared_root() / "peds-seq" / "tud-campus"
     if not tud.is_dir():
         print(f"real footage: {tud} not found, skipped")
         return
     keys = ("hota", "mota", "idf1", "id_switches", "precision", "recall", "fps")
-    frog_run(tud, out / "run-tud", "default", images=True)
+    frog_run(tud, out / "run-tud", experts, images=True)
     run_peer(tud, out / "peer-tud", force=True)
     print("real footage, TUD-Campus (71 frames, monocular, no ground):")
     print("  " + " " * 22 + "  ".join(f"{k:>8s}" for k in keys))
@@ -159,19 +165,26 @@ def main() -> None:
     parser.add_argument("--speed-frames", type=int, default=30)
     parser.add_argument("--seeds", default="11,12")
     parser.add_argument("--out", type=Path, default=REPO / "out" / "bench-run")
+    parser.add_argument("--experts", default=None,
+                        help="experts file to run (default: the shipped ones, or experts "
+                             "trained on generated figures without the shared data)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a key of configs/run.yaml (repeatable)")
     parser.add_argument("--skip-speed", action="store_true")
     parser.add_argument("--skip-accuracy", action="store_true")
     parser.add_argument("--skip-real", action="store_true")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     people, experts = people_and_experts(args.out)
+    experts = args.experts or experts
+    RUN_SETS.extend(args.set)
     if not args.skip_speed:
         bench_speed(people, experts, args.out, args.speed_frames)
     if not args.skip_accuracy:
         bench_accuracy(people, experts, args.out, args.frames,
                        [int(s) for s in args.seeds.split(",")])
     if not args.skip_real:
-        bench_real(args.out)
+        bench_real(args.out, experts)
     print(json.dumps({"out": str(args.out)}))
 
 

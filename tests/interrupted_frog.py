@@ -8,6 +8,7 @@ interrupts the command in the middle of an output, where a slow disk or a large 
 
 from __future__ import annotations
 
+import signal
 import time
 
 import frogcli.pipelines.disparity as disparity
@@ -18,13 +19,13 @@ _write_image = disparity.write_image
 
 def _write_then_block(path, image) -> None:
     _write_image(path, image)
-    # Short sleeps, not one long one: a SIGINT the kernel hands to one of OpenCV's worker
-    # threads sets Python's flag without waking the main thread's sleep, which would then
-    # hold the interrupt for the whole sleep (seen once in a loaded full-suite run).
-    for _ in range(600):
-        time.sleep(0.1)
+    time.sleep(60)
 
 
 if __name__ == "__main__":
+    # A shell without job control starts background commands (`make test &`, nohup) with
+    # SIGINT ignored, and Python then installs no KeyboardInterrupt handler: this frog
+    # would never see the test's Ctrl-C. Give it the handler an interactive frog has.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     disparity.write_image = _write_then_block
     main()

@@ -184,7 +184,8 @@ def _free_port() -> int:
 
 
 def test_serve_streams_the_records_over_websocket(sequence, tmp_path):
-    """A real client on 127.0.0.1 receives the hello, then frame records with their JPEG."""
+    """A real client on 127.0.0.1 receives the hello, then frame records with their JPEG;
+    the last hello it got names the run's mode."""
     from websockets.asyncio.client import connect
 
     port = _free_port()
@@ -206,8 +207,12 @@ def test_serve_streams_the_records_over_websocket(sequence, tmp_path):
                             message = await asyncio.wait_for(ws.recv(), 30)
                             if isinstance(message, bytes):
                                 jpegs += message[:2] == b"\xff\xd8"
+                            elif (record := json.loads(message))["type"] == "hello":
+                                # a client that came before the run knew its rig gets a
+                                # hello with info null, then a new one (the protocol)
+                                hello = record
                             else:
-                                frames.append(json.loads(message))
+                                frames.append(record)
                     except Exception:  # the run ended and closed the socket
                         return hello, frames, jpegs
             except OSError:

@@ -4,12 +4,12 @@ data:
   inria: inria-pos            # 96x160 INRIA crops (64x128 window + 16 px border)
   viper: viper-orientation    # tight 48x128 crops + labels.csv (orientation_deg)
   negatives: negatives        # person-free images (grey ones read as three equal channels)
-  extra_negatives:            # more negative sources, each split by image and reported alone; skipped when absent
-  - negatives-daimler         # ... a folder of person-free images (grey road scenes)
-  - ../peds-seq/tud-campus    # ... or a MOTChallenge sequence: the frames' strips outside every gt box
+  extra_negatives: []         # more negative sources, each split by image and reported alone; skipped when absent:
+                              # folders of person-free images, or MOTChallenge sequences (their frames' strips
+                              # outside every gt box); configs/experts-streets.yaml names Daimler and TUD-Campus
   frame_dilation: 0.25        # gt boxes widened by this share of their width on each side
   frame_min_width: 48         # strips narrower than this (px) are left out
-  street_negatives: 24        # generated person-free streets (fronts, crates, posts, bins, pillars, signs), 640x480
+  street_negatives: 0         # generated person-free streets (fronts, crates, posts, bins, pillars, signs), 640x480
   inria_orientation: default  # orientations of INRIA crops: default (our annotation, in the package) | a CSV file,orientation_deg | '' (none)
 split:                        # by source image / person / negative image, never mixed
   val_fraction: 0.2           # validation people (reported only)
@@ -34,7 +34,7 @@ train:
   max_rounds: 4               # bootstrapping rounds at most ...
   min_fp_drop: 0.1            # ... stopping when the mined false positives fall by less
   mine_threshold: -1.0        # SVM margin of a hard negative
-  max_per_image: 100          # hard negatives per image and round (a cap: ~460 images of five sources, no texture dominates)
+  max_per_image: 300          # hard negatives per image and round (a cap; 100 with the ~460 images of experts-streets.yaml)
   stride: 8                   # dense scan step (px) ...
   scale_step: 1.2             # ... and pyramid factor
   diagonals: drop             # 45/135/225/315 people: drop | both (positives of both neighbours)
@@ -68,7 +68,7 @@ train:
   shift_px: 2                 # ... moved up to +-2 px in x, +-4 px in y
   max_iter: 3000
 composite:                    # orientation people pasted (soft person mask) onto colour person-free images of their part
-  copies: 1                   # pasted copies of every labelled tight crop, for the orientation term only
+  copies: 0                   # pasted copies of every labelled tight crop, for the orientation term only
   scale_jitter: 0.08          # person height x (1 +- this) ...
   shift_jitter: 0.04          # ... centre moved by up to this share of the window
   val_copies: 1               # pasted validation people (composite_orientation_* of the validation)

@@ -70,3 +70,18 @@ def test_calibrate_config_validation() -> None:
         load_config(CalibrateConfig, "calibrate", None, ["model.candidates=[pinhole, magic]"])
     with pytest.raises(ConfigError, match="alpha"):
         load_config(CalibrateConfig, "calibrate", None, ["rectify.alpha=3"])
+
+
+def test_experts_streets_config_loads_over_the_defaults() -> None:
+    """configs/experts-streets.yaml (documented in docs/experts.md) names only known keys and
+    changes what it says; the defaults it leaves alone stay the shipped model's."""
+    from frogcli.pipelines.train_experts import ExpertsConfig
+
+    path = default_config_path("experts").with_name("experts-streets.yaml")
+    streets = load_config(ExpertsConfig, "experts", path, [])
+    default = load_config(ExpertsConfig, "experts", None, [])
+    assert default.data.extra_negatives == () and default.composite.copies == 0
+    assert streets.data.extra_negatives == ("negatives-daimler", "../peds-seq/tud-campus")
+    assert (streets.data.street_negatives, streets.train.max_per_image,
+            streets.composite.copies) == (24, 100, 1)
+    assert streets.split == default.split and streets.seed == default.seed

@@ -205,7 +205,8 @@ def tiny_experts(tmp_path_factory: pytest.TempPathFactory) -> Path:
                  "split.val_negatives=2000", "--set", "split.calib_fraction=0.3",
                  "--set", "train.orientation_learned_samples=20000",
                  "--set", "train.orientation_learned_centroids=32",
-                 "--set", "data.street_negatives=2", "--json")
+                 "--set", "data.street_negatives=2", "--set", "composite.copies=1",
+                 "--json")
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
     sources = report["validation"]["sources"]

@@ -83,10 +83,10 @@ class DataSection:
     inria: str = "inria-pos"
     viper: str = "viper-orientation"
     negatives: str = "negatives"
-    extra_negatives: tuple[str, ...] = ("negatives-daimler", "../peds-seq/tud-campus")
+    extra_negatives: tuple[str, ...] = ()
     frame_dilation: float = 0.25
     frame_min_width: int = 48
-    street_negatives: int = 24
+    street_negatives: int = 0
     inria_orientation: str = "default"
 
     def __post_init__(self) -> None:
@@ -167,7 +167,7 @@ class CompositeSection:
         ``composite_orientation_*``.
     """
 
-    copies: int = 1
+    copies: int = 0
     scale_jitter: float = 0.08
     shift_jitter: float = 0.04
     val_copies: int = 1

@@ -136,7 +136,7 @@ class TrainSection:
     max_rounds: int = 4
     min_fp_drop: float = 0.1
     mine_threshold: float = -1.0
-    max_per_image: int = 100
+    max_per_image: int = 300
     stride: int = 8
     scale_step: float = 1.2
     diagonals: Literal["drop", "both"] = "drop"

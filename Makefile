@@ -109,6 +109,7 @@ bench: install
 	$(PY) bench/bench_drmf.py --model default
 	$(PY) bench/bench_faces_eval.py
 	$(PY) bench/bench_run.py
+	$(PY) bench/bench_headpose.py --model default
 	$(PY) -m pytest -q -m slow
 
 # Rebuild the shipped default models from the shared data (same seed, same weights).
@@ -117,6 +118,8 @@ models: install
 	$(FROG) train-drmf --data $(SHARED)/faces/train/lfpw --data $(SHARED)/faces/train/helen \
 		--data $(SHARED)/faces/train/afw --holdout 0.1 --holdout-list out/drmf-val.txt \
 		-o $(MODELS)/drmf-default.h5 --force
+	FROG_SHARED_DATA=$(SHARED) $(FROG) train-headpose --synthetic 4500 --holdout 200 \
+		-o $(MODELS)/headpose-default.h5 --force
 
 # The docs site (docs/, mkdocs.yml) in strict mode: a broken link or a page missing from the
 # nav is an error. tests/test_docs.py builds it too.

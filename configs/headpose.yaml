@@ -15,7 +15,7 @@ forest:
   patch: 80
   max_rect: 40
   pool: 2048
-  n_tests: 200
+  n_tests: 800
   n_thresholds: 8
   split_samples: 4096
   weighting: linear

@@ -1,6 +1,6 @@
 """The shipped models' real quality on held-out real data, in the default test run.
 
-The README promises that both models ship under frogcli/resources/models/: a missing file
+The README promises that the models ship under frogcli/resources/models/: a missing file
 fails here, it does not skip; only a missing ../shared/data skips. The data are the models'
 own held-out parts (never trained on), cut to a fixed subset so that each check costs a few
 seconds; each bound sits between the shipped model's value on that subset and what a bad
@@ -156,3 +156,54 @@ def test_classify_default_on_real_crops(experts_holdout, tmp_path: Path) -> None
     model = OrientationExperts.load("default")
     windows = np.stack([to_model_window(read_image(p), model.window) for p in files])
     np.testing.assert_allclose(prob, model.person_probability(windows), atol=1e-6)
+
+
+#: Shipped forest on these frames: detected 95 %, yaw / pitch / roll MAE 11.5 / 6.8 / 12.6 deg,
+#: centre 10.9 mm; real frame 7.2 mm off, angles at most 11.6 deg off. A forest of 3000 renders
+#: with 200 tests per node (the earlier default): 95 %, 15.7 / 8.0 / 12.2 deg, 11.9 mm; real
+#: frame 86.5 mm off, pitch 70.6 deg off.
+HP_BOUNDS = {"detection": 0.9, "yaw": 13.5, "pitch": 7.5, "roll": 14.0, "real_centre_mm": 30.0,
+             "real_angle": 20.0}
+
+
+def test_shipped_headpose_forest(shared_data: Path) -> None:
+    """The shipped head-pose forest (`frog train-headpose --synthetic 4500 --holdout 200`,
+    the make models line) on 20 held-out renders (seed 12345, other head shapes than the
+    training's) and on Fanelli's real Kinect frame at stride 8, within HP_BOUNDS."""
+    from frogcli.io.biwi import KINECT, read_depth_bin, read_pose_bin
+    from frogcli.models.headpose import HeadPoseForest
+    from frogcli.pipelines.headpose import (
+        DepthFrame,
+        HeadPoseConfig,
+        estimate_head_pose,
+        frame_record,
+        holdout_synth,
+        summarise,
+    )
+    from frogcli.synth.depth_heads import DepthHeadsConfig, read_obj, render_frame
+
+    _shipped("headpose-default.h5")
+    forest = HeadPoseForest.load("default")
+    assert forest.n_trees == 10
+    template = read_obj(shared_data / "headpose" / "biwi-01-template.obj")
+    synth = holdout_synth(DepthHeadsConfig())
+    cfg = HeadPoseConfig(stride=8)
+    records = []
+    for i in range(20):
+        frame = render_frame(template, np.random.default_rng([12345, i]), synth)
+        est = estimate_head_pose(frame.depth, KINECT, forest, cfg)
+        records.append(frame_record(DepthFrame(f"r{i}", Path("-"), KINECT, frame.pose), est,
+                                    "default"))
+    s = summarise(records)
+    assert s["detection_rate"] >= HP_BOUNDS["detection"], s
+    assert s["yaw_mae"] <= HP_BOUNDS["yaw"] and s["pitch_mae"] <= HP_BOUNDS["pitch"], s
+    assert s["roll_mae"] <= HP_BOUNDS["roll"] and s["center_mae_mm"] <= 15.0, s
+    real = shared_data / "headpose" / "fanelli-frames"
+    truth = read_pose_bin(real / "frame_00100_pose.bin")
+    est = estimate_head_pose(read_depth_bin(real / "frame_00100_depth.bin"), KINECT, forest,
+                             cfg)
+    assert est.heads, "no head on Fanelli's real frame"
+    head = est.heads[0]
+    assert np.linalg.norm(head.center_mm - truth.center_mm) <= HP_BOUNDS["real_centre_mm"]
+    assert np.abs(head.angles_deg - truth.angles_deg).max() <= HP_BOUNDS["real_angle"], (
+        head.angles_deg, truth.angles_deg)

@@ -48,7 +48,7 @@ class ForestConfig:
     patch: int = 80
     max_rect: int = 40
     pool: int = 2048
-    n_tests: int = 200
+    n_tests: int = 800
     n_thresholds: int = 8
     split_samples: int = 4096
     weighting: str = "linear"

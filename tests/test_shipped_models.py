@@ -173,28 +173,19 @@ def test_shipped_headpose_forest(shared_data: Path) -> None:
     from frogcli.io.biwi import KINECT, read_depth_bin, read_pose_bin
     from frogcli.models.headpose import HeadPoseForest
     from frogcli.pipelines.headpose import (
-        DepthFrame,
         HeadPoseConfig,
         estimate_head_pose,
-        frame_record,
+        evaluate_renders,
         holdout_synth,
-        summarise,
     )
-    from frogcli.synth.depth_heads import DepthHeadsConfig, read_obj, render_frame
+    from frogcli.synth.depth_heads import DepthHeadsConfig, read_obj
 
     _shipped("headpose-default.h5")
     forest = HeadPoseForest.load("default")
     assert forest.n_trees == 10
     template = read_obj(shared_data / "headpose" / "biwi-01-template.obj")
-    synth = holdout_synth(DepthHeadsConfig())
     cfg = HeadPoseConfig(stride=8)
-    records = []
-    for i in range(20):
-        frame = render_frame(template, np.random.default_rng([12345, i]), synth)
-        est = estimate_head_pose(frame.depth, KINECT, forest, cfg)
-        records.append(frame_record(DepthFrame(f"r{i}", Path("-"), KINECT, frame.pose), est,
-                                    "default"))
-    s = summarise(records)
+    s = evaluate_renders(forest, template, 20, 12345, holdout_synth(DepthHeadsConfig()), cfg)
     assert s["detection_rate"] >= HP_BOUNDS["detection"], s
     assert s["yaw_mae"] <= HP_BOUNDS["yaw"] and s["pitch_mae"] <= HP_BOUNDS["pitch"], s
     assert s["roll_mae"] <= HP_BOUNDS["roll"] and s["center_mae_mm"] <= 15.0, s

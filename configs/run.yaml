@@ -26,6 +26,9 @@ support:                  # depth support: share of the box with the disparity o
   body_depth_m: 0.35      # depth tolerance around the feet (body, pitch)
   downscale: 4            # support maps at 1/4 resolution
   inner_width: 0.6        # share of the box width (centred) that is checked
+  min_valid: 0.3          # less valid disparity in the box (hidden from the right camera by
+                          #   someone nearer, textureless): not judged by depth, unverified
+  unverified_probability: 0.9  # ... and then counts only with this P(person) (the mono floor)
 nms:                      # mean-shift NMS over (x, y, log scale), weighted by P(person)
   sigma_x: 6.0            # px at the model size (48x96)
   sigma_y: 12.0
@@ -43,13 +46,16 @@ detect:
   stereo_rows: [0.1, 0.9]    # rows of the box (from its top) of that median
   stereo_window: 0.3         # ... of the pixels within 30 % of the feet's disparity on the plane
   mono_min_probability: 0.9  # monocular (no stereo check): NMS and births need this P(person)
-  motion_kappa: 2.0          # walking tracks: pdf times a von Mises around the walking direction
+  motion_kappa: 8.0          # walking tracks: pdf times a von Mises around the walking direction
+                             #   (concentration 1/sigma² of the heading from the velocity, at most)
   motion_min_speed: 0.5      # m/s
   motion_min_age: 5          # frames
 tracker:
   gate_probability: 0.99     # chi-square gate, 3 dof
   existence_gain: 0.3        # p <- (1 - g) p + g P(person) when matched
   miss_gain: 0.15            # missed: p <- (1 - g) p: about 1 s of occlusion from p = 0.95
+  occluded_miss_gain: 0.05   # missed behind nearer tracks (>= occluded_share of the box): ~3 s
+  occluded_share: 0.5
   confirm: 0.4               # confirmed once p > 0.4 (latched)
   delete: 0.2                # deleted when a miss takes p below 0.2
   birth_probability: 0.5     # unmatched detections at or above start tracks
@@ -74,6 +80,7 @@ verify:                      # stereo check of a detection's extent (head at its
   refine_top: true           # the box top moves to where the pixels of its depth begin
   max_head_ratio: 0.85       # head width / shoulder width at the depth (columns, signs: ~1)
   shape_min_height_px: 60.0  # boxes shorter than this skip the head check
+  min_valid: 0.3             # bands with less valid disparity are not judged (holes: no evidence)
 ground_filter:               # each track's floor position: constant velocity in (X, Z)
   accel_m_s2: 1.0            # a person's acceleration on the floor (m/s^2)
   stereo_sigma: 0.02         # a stereo position's error, share of the depth

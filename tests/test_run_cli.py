@@ -230,3 +230,52 @@ def test_serve_streams_the_records_over_websocket(sequence, tmp_path):
     assert jpegs == len(frames)
     numbers = [f["frame_number"] for f in frames]
     assert numbers == sorted(numbers) and numbers[-1] == 8
+
+
+def test_rois_without_valid_disparity_go_unverified_and_stereo_depth_needs_its_depth(sequence):
+    """A ROI whose box is mostly holes (hidden from the right camera) is kept, flagged
+    unverified; one with valid disparity at other depths is not kept; a box whose valid
+    pixels are all at other depths gets no stereo depth, and is flagged when they are many."""
+    from frogcli.config import load_config
+    from frogcli.io.ground import read_ground
+    from frogcli.io.rig import read_rig
+    from frogcli.models.experts import OrientationExperts
+    from frogcli.pipelines.run import RunConfig, RunPipeline, _median_disparity
+
+    config = load_config(RunConfig, "run", None, ["threads=1"])
+    plane = read_ground(sequence / "ground.yaml")
+    pipeline = RunPipeline(config, OrientationExperts.load("default"),
+                           read_rig(sequence / "rig.yaml"), plane, rectified=True)
+    grid = pipeline.grid
+    width, height = plane.camera.width, plane.camera.height
+    near = np.full((height, width), 1000.0, np.float32)  # valid, nearer than 2 m everywhere
+    kept, unverified = pipeline.support_filter(near)
+    assert kept.size == 0 and unverified.size == 0
+    holes = near.copy()
+    holes[:, : width // 2] = np.nan                       # the left half has no disparity
+    kept, unverified = pipeline.support_filter(holes)
+    assert kept.size > 0 and unverified.all()
+    boxes = grid.roi_box
+    centre_x = boxes[:, 0] + boxes[:, 2] / 2
+    assert set(kept) <= set(grid.roi_window[centre_x < width / 2])
+    off = replace_config(config, "support", min_valid=0.0)
+    kept, _ = RunPipeline(off, pipeline.experts, pipeline.rig, plane,
+                          rectified=True).support_filter(holes)
+    assert kept.size == 0
+
+    box = (40.0, 40.0, 40.0, 100.0)
+    person = np.full((200, 200), np.nan, np.float32)
+    person[40:140, 50:70] = 20.0
+    assert _median_disparity(person, box, 0.4, (0.1, 0.9), 20.0) == (20.0, False)
+    elsewhere = np.where(np.isfinite(person), 40.0, np.nan).astype(np.float32)
+    assert _median_disparity(elsewhere, box, 0.4, (0.1, 0.9), 20.0) == (None, True)
+    sparse = np.full((200, 200), np.nan, np.float32)
+    sparse[40:140:10, 50:70] = 40.0                       # 10 % valid, at another depth
+    assert _median_disparity(sparse, box, 0.4, (0.1, 0.9), 20.0) == (None, False)
+    assert _median_disparity(sparse, box, 0.4, (0.1, 0.9)) == (40.0, False)
+
+
+def replace_config(config, section: str, **changes):
+    from dataclasses import replace
+
+    return replace(config, **{section: replace(getattr(config, section), **changes)})

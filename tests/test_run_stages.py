@@ -129,6 +129,15 @@ def test_extent_check_sees_poles_and_missing_heads():
     assert head[0] > 0.9 and above[0] < 0.1
     assert above[1] > 0.9
     assert head[2] < 0.1
+    # Holes are no evidence: a head band mostly without disparity (the head hidden from the
+    # right camera) is not judged, one with a few valid pixels is judged on those.
+    holes = d.copy()
+    holes[50:65, :] = np.nan
+    head, _ = extent_shares(holes, boxes[:1], low[:1], high[:1], VerifyConfig())
+    assert np.isnan(head[0])
+    holes[50:65, 40:60:2] = 20.0     # half the band's columns valid, all at the depth
+    head, _ = extent_shares(holes, boxes[:1], low[:1], high[:1], VerifyConfig(min_valid=0.2))
+    assert head[0] == pytest.approx(1.0)
 
 
 def test_block_grid_scores_equal_opencv_per_window_hog():

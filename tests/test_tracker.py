@@ -227,6 +227,33 @@ def test_confirmation_latched_and_deletion_only_after_a_miss() -> None:
     assert tracker.step([], 0.1) == []  # 0.1655 * 0.7 < 0.2
 
 
+@pytest.mark.parametrize("occluded_gain", [0.05, None])
+def test_a_track_hidden_behind_a_nearer_one_coasts_longer(occluded_gain: float | None) -> None:
+    # A (near: foot row 420, 200 px) covers B (far: foot row 380, 120 px) whole; C (far,
+    # beside them) is not covered. Three frames of all three: B and C reach 0.657, confirmed.
+    # Then only A is detected: B's misses are occlusions, p <- 0.95 p (0.657 -> below 0.2 at
+    # the 24th), C's plain misses, p <- 0.7 p (deleted at the 4th). Without the occlusion gain
+    # both go at the 4th.
+    tracker = Tracker(TrackerConfig(occluded_miss_gain=occluded_gain))
+    a, b, c = (person(300.0, h=200.0, foot=420.0), person(300.0, h=120.0, foot=380.0),
+               person(700.0, h=120.0, foot=380.0))
+    for _ in range(3):
+        states = tracker.step([a, b, c], 0.1)
+    p_b = states[1].probability
+    assert p_b == pytest.approx(0.657) and states[1].confirmed
+    lives = {2: 0, 3: 0}
+    for _ in range(40):
+        alive = {s.id for s in tracker.step([a], 0.1)}
+        for k in lives:
+            lives[k] += k in alive
+    assert lives[3] == 3
+    if occluded_gain is None:
+        assert lives[2] == 3
+    else:
+        assert lives[2] == int(np.floor(np.log(0.2 / p_b) / np.log(1 - occluded_gain)))
+        assert lives[2] == 23
+
+
 def test_birth_threshold_and_empty_frames() -> None:
     tracker = Tracker()
     assert tracker.update([]) == []
@@ -419,7 +446,8 @@ def test_update_rejects_foreign_items() -> None:
 @pytest.mark.parametrize("changes", [
     {"gate_probability": 1.0}, {"existence_gain": 0.0}, {"confirm": 0.1},
     {"birth_probability": -0.1}, {"sigma_xy": 0.0}, {"aspect_gain": 1.5},
-    {"orientation_measurement_var": float("nan")},
+    {"orientation_measurement_var": float("nan")}, {"occluded_miss_gain": 0.0},
+    {"occluded_share": 0.0},
 ])
 def test_bad_config(changes: dict) -> None:
     with pytest.raises(ConfigError, match="tracker\\.") as info:

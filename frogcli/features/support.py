@@ -35,6 +35,13 @@ class SupportConfig:
     inner_width : float
         Share of the person box's width (centred) that is checked: a person fills the
         middle of the box, the box's sides are mostly background.
+    min_valid : float
+        A ROI whose checked box has less than this share of valid disparity (a person
+        hidden from the right camera by someone nearer, a textureless coat against a dark
+        wall) is not judged by depth: it goes to the classifier unverified (0: never).
+    unverified_probability : float
+        P(person) an unverified ROI needs to count (as without stereo: the monocular
+        floor ``detect.mono_min_probability``).
     """
 
     min_share: float = 0.3
@@ -42,6 +49,8 @@ class SupportConfig:
     body_depth_m: float = 0.35
     downscale: int = 4
     inner_width: float = 0.6
+    min_valid: float = 0.3
+    unverified_probability: float = 0.9
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_share <= 1:
@@ -50,6 +59,11 @@ class SupportConfig:
             raise ConfigError(f"support.downscale {self.downscale}: must be at least 1")
         if not 0 < self.inner_width <= 1:
             raise ConfigError(f"support.inner_width {self.inner_width}: expected 0..1")
+        if not 0 <= self.min_valid <= 1:
+            raise ConfigError(f"support.min_valid {self.min_valid}: expected 0..1")
+        if not 0 <= self.unverified_probability <= 1:
+            raise ConfigError(f"support.unverified_probability {self.unverified_probability}: "
+                              "expected 0..1")
 
 
 def disparity_bounds(depths_m: np.ndarray, focal_px: float, baseline_m: float,
@@ -90,8 +104,16 @@ def support_integrals(disparity: np.ndarray, low: np.ndarray, high: np.ndarray,
     return out
 
 
+def valid_integral(disparity: np.ndarray, downscale: int) -> np.ndarray:
+    """Integral image ``(1, H' + 1, W' + 1)`` of the valid (finite) disparity of the
+    subsampled map, for :func:`box_shares` with level 0."""
+    small = np.asarray(disparity, np.float32)[::downscale, ::downscale]
+    mask = np.isfinite(small).astype(np.uint8)
+    return cv2.integral(mask, sdepth=cv2.CV_32S)[None]
+
+
 def box_shares(integrals: np.ndarray, levels: np.ndarray, boxes: np.ndarray,
-               downscale: int, inner_width: float = 1.0) -> np.ndarray:
+               downscale: int, inner_width: float = 1.0, empty: float = 0.0) -> np.ndarray:
     """Supported share of each box in its level's map.
 
     Parameters
@@ -105,11 +127,14 @@ def box_shares(integrals: np.ndarray, levels: np.ndarray, boxes: np.ndarray,
     downscale : int
     inner_width : float
         Share of each box's width (centred) that counts.
+    empty : float
+        The share given to a box with no pixel in the map (outside the image, or narrower
+        than one map cell).
 
     Returns
     -------
     (N,) float
-        Supported pixels / pixels of the clipped box (0 for a box outside the image).
+        Supported pixels / pixels of the clipped box.
     """
     boxes = np.asarray(boxes, np.float64)
     _, hh, ww = integrals.shape
@@ -124,7 +149,7 @@ def box_shares(integrals: np.ndarray, levels: np.ndarray, boxes: np.ndarray,
              + integrals[lv, y0, x0]).astype(np.float64)
     area = ((x1 - x0) * (y1 - y0)).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(area > 0, count / np.maximum(area, 1), 0.0)
+        return np.where(area > 0, count / np.maximum(area, 1), empty)
 
 
 @dataclass(frozen=True)
@@ -159,6 +184,9 @@ class VerifyConfig:
     shape_min_height_px : float
         The head check needs this box height (px): a far person's head is a few pixels of
         disparity.
+    min_valid : float
+        A band is judged on its valid disparity only, and not at all (it does not count
+        against the box) when less than this share of it is valid.
     """
 
     enabled: bool = True
@@ -170,6 +198,7 @@ class VerifyConfig:
     refine_top: bool = True
     max_head_ratio: float = 0.85
     shape_min_height_px: float = 60.0
+    min_valid: float = 0.3
 
 
 def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
@@ -189,7 +218,8 @@ def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
     Returns
     -------
     head, above : (N,) float
-        NaN where the band lies outside the image (then it does not count against the box).
+        Shares of the band's valid pixels; NaN where the band lies outside the image or has
+        too little valid disparity (then it does not count against the box).
     """
     h_img, w_img = disparity.shape
     head = np.full(len(boxes), np.nan)
@@ -201,7 +231,10 @@ def extent_shares(disparity: np.ndarray, boxes: np.ndarray, low: np.ndarray,
         if xb <= xa or yb <= ya:
             return float("nan")
         patch = disparity[ya:yb, xa:xb]
-        return float(np.mean((patch >= lo) & (patch <= hi)))
+        valid = np.isfinite(patch)
+        if valid.mean() < config.min_valid:
+            return float("nan")  # a hole (occluded in the right image) is no evidence
+        return float(np.sum((patch >= lo) & (patch <= hi)) / valid.sum())
 
     for i, (x, y, w, h) in enumerate(np.asarray(boxes, np.float64).reshape(-1, 4)):
         cx, half = x + w / 2, config.inner_width * w / 2

@@ -60,6 +60,13 @@ class TrackerConfig:
     miss_gain : float or None
         ``g`` of a miss, ``p <- (1 - g) p`` (None: ``existence_gain``). Smaller keeps a
         track through a longer occlusion (0.15: about 1 s at 10 Hz from p = 0.95).
+    occluded_miss_gain : float or None
+        ``g`` of a miss of a confirmed track whose predicted box is hidden, at least
+        ``occluded_share`` of it, behind nearer tracks' boxes (a nearer box's foot row is
+        lower in the image): a person walking behind another is not expected to be seen,
+        so the track coasts longer (0.05: about 3 s at 10 Hz). None: as any miss.
+    occluded_share : float
+        Share of a track's box covered by nearer tracks that makes a miss an occlusion.
     confirm : float
         A track is confirmed (and stays so) once its existence probability exceeds this.
     delete : float
@@ -97,6 +104,8 @@ class TrackerConfig:
     gate_probability: float = 0.99
     existence_gain: float = 0.3
     miss_gain: float | None = None
+    occluded_miss_gain: float | None = 0.05
+    occluded_share: float = 0.5
     confirm: float = 0.4
     delete: float = 0.2
     birth_probability: float = 0.5
@@ -118,6 +127,11 @@ class TrackerConfig:
                               "0 < p < 1, e.g. 0.99")
         if self.miss_gain is not None and not 0.0 < self.miss_gain <= 1.0:
             raise ConfigError(f"tracker.miss_gain {self.miss_gain}: expected 0 < g <= 1")
+        if self.occluded_miss_gain is not None and not 0.0 < self.occluded_miss_gain <= 1.0:
+            raise ConfigError(f"tracker.occluded_miss_gain {self.occluded_miss_gain}: "
+                              "expected 0 < g <= 1")
+        if not 0.0 < self.occluded_share <= 1.0:
+            raise ConfigError(f"tracker.occluded_share {self.occluded_share}: expected 0..1")
         for name in ("existence_gain", "aspect_gain"):
             if not 0.0 < getattr(self, name) <= 1.0:
                 raise ConfigError(f"tracker.{name} {getattr(self, name)}: expected 0 < g <= 1")
@@ -473,8 +487,10 @@ class _Track:
         self.misses = 0
         self.detection = index
 
-    def miss(self, config: TrackerConfig) -> None:
+    def miss(self, config: TrackerConfig, occluded: bool = False) -> None:
         g = config.existence_gain if config.miss_gain is None else config.miss_gain
+        if occluded and self.confirmed and config.occluded_miss_gain is not None:
+            g = config.occluded_miss_gain
         self.probability *= 1.0 - g
         self.age += 1
         self.misses += 1
@@ -492,6 +508,13 @@ class _Track:
             self.weights_var = (1.0 - k) * self.weights_var
         w = np.clip(w, 0.0, None)
         self.weights = w / w.sum()
+
+    def state_box(self) -> np.ndarray:
+        """The box ``[x, y, w, h]`` (px) of the current state."""
+        cx, foot, s = self.x[:N_AXES]
+        h = max(float(s), _MIN_HEIGHT_PX)
+        w = h * self.aspect
+        return np.array([cx - w / 2.0, foot - h, w, h])
 
     def state(self, config: TrackerConfig) -> TrackState:
         cx, foot, s = self.x[:N_AXES]
@@ -605,9 +628,10 @@ class Tracker:
         for i, j in pairs:
             self._tracks[i].update(measurements[j], j, R[j], config)
         survivors = []
+        hidden = self._occluded(matched_tracks)
         for i, track in enumerate(self._tracks):
             if i not in matched_tracks:
-                track.miss(config)
+                track.miss(config, bool(hidden[i]))
                 if track.probability < config.delete:
                     continue
             survivors.append(track)
@@ -646,6 +670,30 @@ class Tracker:
         """:meth:`predict` by ``dt`` seconds, then :meth:`update` with ``measurements``."""
         self.predict(dt)
         return self.update(measurements)
+
+    def _occluded(self, matched: set[int]) -> np.ndarray:
+        """``(T,)`` bool: the unmatched tracks whose boxes are at least ``occluded_share``
+        covered by the boxes of nearer (lower foot row) matched or confirmed tracks (the
+        cover of several occluders as ``1 - prod(1 - share_k)``)."""
+        n = len(self._tracks)
+        out = np.zeros(n, bool)
+        if self.config.occluded_miss_gain is None or n < 2:
+            return out
+        boxes = np.array([t.state_box() for t in self._tracks])
+        x0, y0 = boxes[:, 0], boxes[:, 1]
+        x1, y1 = x0 + boxes[:, 2], y0 + boxes[:, 3]
+        iw = np.clip(np.minimum(x1[:, None], x1[None]) - np.maximum(x0[:, None], x0[None]),
+                     0, None)
+        ih = np.clip(np.minimum(y1[:, None], y1[None]) - np.maximum(y0[:, None], y0[None]),
+                     0, None)
+        share = iw * ih / np.maximum(boxes[:, 2] * boxes[:, 3], 1e-9)[:, None]
+        occluder = np.array([i in matched or t.confirmed for i, t in enumerate(self._tracks)])
+        nearer = (y1[None] > y1[:, None]) & occluder[None]
+        np.fill_diagonal(nearer, False)
+        cover = 1.0 - np.prod(np.where(nearer, 1.0 - share, 1.0), axis=1)
+        for i in range(n):
+            out[i] = i not in matched and cover[i] >= self.config.occluded_share
+        return out
 
     def _pair_costs(self, measurements: list[Measurement], R: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
@@ -754,6 +802,11 @@ class GroundFilter:
             return None
         self._state[track_id] = (x, P, timestamp)
         return x[:2].copy(), x[2:].copy()
+
+    def velocity_covariance(self, track_id: int) -> np.ndarray | None:
+        """``(2, 2)`` covariance (m²/s²) of a track's floor velocity, None if unknown."""
+        state = self._state.get(track_id)
+        return None if state is None else state[1][2:, 2:].copy()
 
     def forget(self, live_ids: set[int]) -> None:
         """Drop the filters of tracks that are no longer alive."""

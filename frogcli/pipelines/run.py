@@ -11,7 +11,9 @@ Per frame, in the order the stages run (each a plain function of the frame's dat
 - **ROIs** (:func:`frogcli.geometry.rois.ground_rois`, once per run): people of 1.2-2 m
   standing at 2-25 m on the ground plane, one window per scale level and grid column.
 - **support** (:func:`support_filter`): a ROI is kept when at least 30 % of its person box
-  has the disparity of its depth (integral images of per-depth binary maps).
+  has the disparity of its depth (integral images of per-depth binary maps); one whose box
+  has too little valid disparity to judge (hidden from the right camera by someone nearer,
+  textureless) is kept unverified and counts only with the monocular P(person) floor.
 - **classify** (:func:`classify`): P(person) of the kept windows, one HOG block grid per scale
   level and run of windows; without a ground plane a dense multi-scale sliding window.
 - **NMS** (:func:`frogcli.pipelines.nms.mean_shift_nms`): mean shift over
@@ -57,6 +59,7 @@ from frogcli.features.support import (
     head_ratios,
     refine_tops,
     support_integrals,
+    valid_integral,
 )
 from frogcli.geometry.disparity import DisparityConfig, FrogConfig, compute_disparity
 from frogcli.geometry.ground import GroundPlane
@@ -113,10 +116,11 @@ class DetectSection:
         positives, so NMS and track births need this P(person) at least (TUD-Campus, a plain
         sliding window: MOTA -0.53 at 0.5 -> 0.11 at 0.9, HOTA 0.24 -> 0.27).
     motion_kappa : float
-        A walking track's orientation pdf is multiplied by a von Mises density of
-        concentration ``motion_kappa`` around its walking direction (people face the way
-        they walk: the cue the appearance lacks most, front against back); 0: appearance
-        only.
+        A walking track's orientation pdf is multiplied by a von Mises density around its
+        walking direction (people face the way they walk: the cue the appearance lacks
+        most, front against back), of concentration ``1 / sigma²``, ``sigma`` the walking
+        direction's uncertainty (rad) from the floor filter's velocity covariance
+        (``sigma_speed / speed``), at most ``motion_kappa``; 0: appearance only.
     motion_min_speed : float
         The walking direction counts from this speed on the floor (m/s) and a track age of
         ``motion_min_age`` frames (the velocity filter has settled).
@@ -136,7 +140,7 @@ class DetectSection:
     stereo_rows: tuple[float, float] = (0.1, 0.9)
     stereo_window: float = 0.3
     mono_min_probability: float = 0.9
-    motion_kappa: float = 2.0
+    motion_kappa: float = 8.0
     motion_min_speed: float = 0.5
     motion_min_age: int = 5
 
@@ -366,18 +370,30 @@ class RunPipeline:
                             f"{self.plane.camera.width}x{self.plane.camera.height}: use the "
                             "ground of this camera")
 
-    def support_filter(self, disparity: np.ndarray | None) -> np.ndarray:
-        """Indices of the ROI windows with enough depth support (all without disparity)."""
+    def support_filter(self, disparity: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """``(indices, unverified)``: the ROI windows with enough depth support (all without
+        disparity), and which of them were kept only because their boxes have too little
+        valid disparity to be judged (``support.min_valid``)."""
         grid = self.grid
         if grid is None:
-            return np.zeros(0, np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, bool)
         if disparity is None or self._bounds is None:
-            return np.arange(grid.n_windows)
+            return np.arange(grid.n_windows), np.zeros(grid.n_windows, bool)
         cfg = self.config.support
         integrals = support_integrals(disparity, *self._bounds, cfg.downscale)
         share = box_shares(integrals, grid.roi_depth, grid.roi_box, cfg.downscale,
                            cfg.inner_width)
-        return np.unique(grid.roi_window[share >= cfg.min_share])
+        supported = np.unique(grid.roi_window[share >= cfg.min_share])
+        if cfg.min_valid <= 0:
+            return supported, np.zeros(len(supported), bool)
+        valid = box_shares(valid_integral(disparity, cfg.downscale),
+                           np.zeros(len(grid.roi_depth), np.int64), grid.roi_box,
+                           cfg.downscale, cfg.inner_width, empty=1.0)
+        unknown = np.setdiff1d(grid.roi_window[valid < cfg.min_valid], supported)
+        kept = np.concatenate([supported, unknown])
+        order = np.argsort(kept, kind="stable")
+        flags = np.concatenate([np.zeros(len(supported), bool), np.ones(len(unknown), bool)])
+        return kept[order], flags[order]
 
     def classify(self, left: np.ndarray, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(window boxes (N, 4), P(person) (N,))`` of the kept ROI windows, or of a dense
@@ -420,15 +436,21 @@ class RunPipeline:
         expected = np.where(np.isfinite(z_feet) & (z_feet > 0),
                             cam.focal_px * cam.baseline_m / np.where(z_feet > 0, z_feet, 1.0),
                             np.nan)
-        med = np.array([_median_disparity(disparity, tuple(b), inner, rows, e,
-                                          self.config.detect.stereo_window)
-                        for b, e in zip(bx, expected, strict=True)], np.float64)
+        found = [_median_disparity(disparity, tuple(b), inner, rows, e,
+                                   self.config.detect.stereo_window)
+                 for b, e in zip(bx, expected, strict=True)]
+        med = np.array([np.nan if d is None else d for d, _ in found], np.float64)
+        # Plenty of disparity in the box but none at the depth of its feet: not a person
+        # standing there (a texture between two people, a pattern on a wall).
+        elsewhere = np.array([e for _, e in found], bool)
         detections = Detections(detections.windows, detections.boxes, detections.probability,
                                 med)
         cfg = self.config.verify
         known = np.isfinite(med) & (med > 0)
-        if not cfg.enabled or not known.any():
+        if not cfg.enabled:
             return detections
+        if not known.any():
+            return detections.subset(~elsewhere)
         depth = np.where(known, cam.focal_px * cam.baseline_m / np.where(known, med, 1.0),
                          np.nan)
         low, high = disparity_bounds(np.where(known, depth, 1.0), cam.focal_px,
@@ -437,7 +459,8 @@ class RunPipeline:
         if cfg.refine_top:
             boxes[known] = refine_tops(disparity, boxes[known], low[known], high[known])
         head, above = extent_shares(disparity, boxes, low, high, cfg)
-        bad = known & ((head < cfg.min_head_share) | (above > cfg.max_above_share))
+        bad = elsewhere | (known & ((head < cfg.min_head_share) |
+                                    (above > cfg.max_above_share)))
         if cfg.max_head_ratio < 1:
             ratio = head_ratios(disparity, boxes, low, high)
             bad |= known & (boxes[:, 3] >= cfg.shape_min_height_px) & (
@@ -545,9 +568,12 @@ class RunPipeline:
         h, w = data.raw.shape[:2] if data.raw is not None else data.left.shape[:2]
         record["width"], record["height"] = int(w), int(h)
         with _Timer(timings, "support"):
-            kept = self.support_filter(data.disparity)
+            kept, unverified = self.support_filter(data.disparity)
         with _Timer(timings, "classify"):
             boxes, probability = self.classify(data.left, kept)
+            if unverified.any():
+                floor = self.config.support.unverified_probability
+                probability = np.where(unverified & (probability < floor), 0.0, probability)
         with _Timer(timings, "nms"):
             detections = self.nms(boxes, probability)
         with _Timer(timings, "verify"):
@@ -656,10 +682,13 @@ class RunPipeline:
             velocity = [float(v) for v in floor[1]]
             depth = ground[1]
             cfg = self.config.detect
+            speed = float(np.hypot(*floor[1]))
             if cfg.motion_kappa > 0 and track.age >= cfg.motion_min_age and \
-                    float(np.hypot(*floor[1])) >= cfg.motion_min_speed:
-                pdf = with_motion(pdf, heading_orientation_deg(floor[0], floor[1]),
-                                  cfg.motion_kappa)
+                    speed >= cfg.motion_min_speed:
+                cov = self.ground_filter.velocity_covariance(track.id)
+                var = float(np.trace(cov)) / 2 if cov is not None else np.inf
+                kappa = min(cfg.motion_kappa, speed ** 2 / max(var, 1e-12))
+                pdf = with_motion(pdf, heading_orientation_deg(floor[0], floor[1]), kappa)
         return {"id": int(track.id), "box": self._input_box(box),
                 "window": self._input_box(window), "ground": ground, "ground_stereo": stereo,
                 "depth_m": depth, "probability": float(track.probability),
@@ -699,28 +728,34 @@ def _window_of(box: np.ndarray, person_fraction: float) -> np.ndarray:
 
 def _median_disparity(disparity: np.ndarray, box: tuple[float, float, float, float],
                       inner: float, rows: tuple[float, float],
-                      expected: float = float("nan"), window: float = 0.3) -> float | None:
-    """Median valid disparity of the central ``inner`` share of a box's width, in the
-    ``rows`` (shares of its height from the top); with an ``expected`` disparity, of the
-    pixels within a factor ``1 + window`` (and 1 px) of it when there are enough (a nearer
-    person or object in front of the box is left out), else of all."""
+                      expected: float = float("nan"), window: float = 0.3,
+                      min_valid: float = 0.3) -> tuple[float | None, bool]:
+    """``(median, elsewhere)``: the median valid disparity of the central ``inner`` share of
+    a box's width, in the ``rows`` (shares of its height from the top); with an
+    ``expected`` disparity, of the pixels within a factor ``1 + window`` (and 1 px) of it
+    (a nearer person or object in front of the box is left out). None when too few pixels
+    are there; ``elsewhere`` is then True if at least ``min_valid`` of the patch has valid
+    disparity (all of it at other depths), False if the patch is mostly holes."""
     x, y, w, h = box
     hh, ww = disparity.shape
     cx = x + w / 2
     x0, x1 = int(max(cx - inner * w / 2, 0)), int(min(cx + inner * w / 2 + 1, ww))
     y0, y1 = int(max(y + rows[0] * h, 0)), int(min(y + rows[1] * h + 1, hh))
     if x1 <= x0 or y1 <= y0:
-        return None
+        return None, False
     patch = disparity[y0:y1, x0:x1]
     valid = patch[np.isfinite(patch) & (patch > 0)]
     if valid.size < 10:
-        return None
+        return None, False
     if np.isfinite(expected) and expected > 0:
         near = valid[(valid >= expected / (1 + window) - 1) & (valid <= expected * (1 + window)
                                                                  + 1)]
         if near.size >= max(10, 0.15 * valid.size):
-            return float(np.median(near))
-    return float(np.median(valid))
+            return float(np.median(near)), False
+        # What the box shows is at other depths (someone nearer in front, the person hidden
+        # from the right camera, or no person at all): no stereo depth.
+        return None, bool(valid.size >= min_valid * patch.size)
+    return float(np.median(valid)), False
 
 
 def _record_head(data: FrameData) -> dict[str, Any]:

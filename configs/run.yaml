@@ -19,6 +19,7 @@ rois:                     # people standing on the ground plane
   scale_step: 1.06        # ratio of consecutive scale levels (one HOG pass each)
   block_stride: 8         # grid of window origins in a level image (the HOG block stride)
   max_outside: 0.15       # share of a window allowed past the image top or bottom (padded)
+  max_outside_x: 0.5      # ... past the left or right border: people walking in or out
   box_aspect: 0.41        # width / height of the support box
 support:                  # depth support: share of the box with the disparity of its depth
   min_share: 0.3

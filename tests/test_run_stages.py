@@ -76,6 +76,19 @@ def test_roi_windows_are_on_the_block_grid_and_hold_the_person(plane, grid):
         (4 * s).max()
 
 
+def test_roi_windows_reach_past_the_sides_by_max_outside_x(plane):
+    """People walking in or out at the sides: windows may leave the image left and right by
+    up to max_outside_x of their width (padded), and by nothing with 0."""
+    inside = ground_rois(plane, (640, 480), RoiConfig(depths=12, heights=5, max_outside_x=0))
+    sides = ground_rois(plane, (640, 480), RoiConfig(depths=12, heights=5, max_outside_x=0.5))
+    for grid, reach in ((inside, 0), (sides, 24)):
+        s = grid.scales[grid.window_level]
+        right = (640 / s - grid.window_x0 - grid.window.width)
+        assert grid.window_x0.min() == -reach and right.min() >= -reach - 1e-9
+        assert (right < 0).any() == (reach > 0)
+    assert (sides.window_x0 < 0).any() and sides.n_windows > inside.n_windows
+
+
 def test_window_of_box_inverts_person_box():
     window = WindowConvention()
     windows = np.array([[10.0, 20.0, 48.0, 96.0], [-5.0, 3.5, 100.0, 200.0]])

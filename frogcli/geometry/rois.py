@@ -51,6 +51,10 @@ class RoiConfig:
         Share of a window's height allowed past the image's top or bottom border (the
         level image is padded there by replication): a near person's window outgrows the
         image, whose head or feet (with the window's margins) leave it first.
+    max_outside_x : float
+        Share of a window's width allowed past the image's left or right border (padded
+        the same way): people walking in or out at the sides are partly in view (0.5: up
+        to the window's centre, about half the person).
     box_aspect : float
         Width / height of a person's box (the MOTChallenge ground truth averages 0.41).
     """
@@ -65,6 +69,7 @@ class RoiConfig:
     scale_step: float = 1.06
     block_stride: int = 8
     max_outside: float = 0.15
+    max_outside_x: float = 0.5
     box_aspect: float = 0.41
 
     def __post_init__(self) -> None:
@@ -82,6 +87,8 @@ class RoiConfig:
             raise ConfigError(f"rois.scale_step {self.scale_step}: must be above 1, e.g. 1.06")
         if not 0 <= self.max_outside < 0.5:
             raise ConfigError(f"rois.max_outside {self.max_outside}: expected 0..0.5")
+        if not 0 <= self.max_outside_x <= 0.5:
+            raise ConfigError(f"rois.max_outside_x {self.max_outside_x}: expected 0..0.5")
 
     def depth_levels(self) -> np.ndarray:
         """(depths,) foot depths (m)."""
@@ -203,7 +210,9 @@ def ground_rois(plane: GroundPlane, image_size: tuple[int, int], config: RoiConf
             s = float(config.scale_step ** level)
             levels[level] = s
             level_w = width / s
-            x0 = np.arange(0, int(level_w) - window.width + 1, stride, dtype=np.float64)
+            side = int(config.max_outside_x * window.width) // stride * stride
+            x0 = np.arange(-side, int(level_w) - window.width + side + 1, stride,
+                           dtype=np.float64)
             if x0.size == 0:
                 continue
             u = (x0 + window.width / 2) * s

@@ -47,6 +47,8 @@ detect:
   stereo_rows: [0.1, 0.9]    # rows of the box (from its top) of that median
   stereo_window: 0.3         # ... of the pixels within 30 % of the feet's disparity on the plane
   mono_min_probability: 0.9  # monocular (no stereo check): NMS and births need this P(person)
+  mono_report_misses: 4      # monocular: tracks reported for at most 4 missed frames in a row
+  mono_max_outside_x: 0.0    # monocular: windows stay inside the sides (padding makes people)
   motion_kappa: 8.0          # walking tracks: pdf times a von Mises around the walking direction
                              #   (concentration 1/sigma² of the heading from the velocity, at most)
   motion_min_speed: 0.5      # m/s
@@ -57,6 +59,8 @@ tracker:
   miss_gain: 0.15            # missed: p <- (1 - g) p: about 1 s of occlusion from p = 0.95
   occluded_miss_gain: 0.05   # missed behind nearer tracks (>= occluded_share of the box): ~3 s
   occluded_share: 0.5
+  report_misses: null        # report a coasting track for at most N missed frames (null: all)
+  birth_gain: null           # a new track starts at g P(person) (null: existence_gain)
   confirm: 0.4               # confirmed once p > 0.4 (latched)
   delete: 0.2                # deleted when a miss takes p below 0.2
   birth_probability: 0.5     # unmatched detections at or above start tracks

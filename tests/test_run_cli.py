@@ -279,3 +279,26 @@ def replace_config(config, section: str, **changes):
     from dataclasses import replace
 
     return replace(config, **{section: replace(getattr(config, section), **changes)})
+
+
+def test_monocular_keeps_windows_inside_the_sides_and_reports_short_coasts(sequence):
+    """Stereo windows reach past the sides (the verify stage judges them), monocular ones
+    do not; monocular tracks are reported for at most detect.mono_report_misses misses."""
+    from frogcli.config import load_config
+    from frogcli.io.ground import read_ground
+    from frogcli.io.rig import read_rig
+    from frogcli.models.experts import OrientationExperts
+    from frogcli.pipelines.run import RunConfig, RunPipeline
+
+    config = load_config(RunConfig, "run", None, ["threads=1"])
+    plane = read_ground(sequence / "ground.yaml")
+    experts = OrientationExperts.load("default")
+    stereo = RunPipeline(config, experts, read_rig(sequence / "rig.yaml"), plane,
+                         rectified=True)
+    mono = RunPipeline(config, experts, None, plane, stereo=False)
+    assert (stereo.grid.window_x0 < 0).any() and (mono.grid.window_x0 >= 0).all()
+    assert stereo.tracker.config.report_misses is None
+    assert mono.tracker.config.report_misses == config.detect.mono_report_misses == 4
+    capped = load_config(RunConfig, "run", None, ["tracker.report_misses=2"])
+    assert RunPipeline(capped, experts, None, plane, stereo=False).tracker.config \
+        .report_misses == 2

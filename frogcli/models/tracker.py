@@ -56,7 +56,10 @@ class TrackerConfig:
         quantile are never assigned. 0.99 -> d² <= 11.34.
     existence_gain : float
         ``g`` of the existence low-pass ``p <- (1 - g) p + g P(person)`` (matched); a new
-        track starts at ``g P(person)``.
+        track starts at ``g P(person)``, from p = 0.
+    birth_gain : float or None
+        A new track starts at ``birth_gain P(person)`` instead (None: ``existence_gain``):
+        above ``confirm / P`` a confident detection is confirmed in its first frame.
     miss_gain : float or None
         ``g`` of a miss, ``p <- (1 - g) p`` (None: ``existence_gain``). Smaller keeps a
         track through a longer occlusion (0.15: about 1 s at 10 Hz from p = 0.95).
@@ -67,6 +70,10 @@ class TrackerConfig:
         so the track coasts longer (0.05: about 3 s at 10 Hz). None: as any miss.
     occluded_share : float
         Share of a track's box covered by nearer tracks that makes a miss an occlusion.
+    report_misses : int or None
+        ``frog run`` reports a confirmed track while it has missed at most this many frames
+        in a row (None: while it lives); beyond, its predicted box is more often off its
+        person than on, and the track lives on unreported to take its person back.
     confirm : float
         A track is confirmed (and stays so) once its existence probability exceeds this.
     delete : float
@@ -103,9 +110,11 @@ class TrackerConfig:
 
     gate_probability: float = 0.99
     existence_gain: float = 0.3
+    birth_gain: float | None = None
     miss_gain: float | None = None
     occluded_miss_gain: float | None = 0.05
     occluded_share: float = 0.5
+    report_misses: int | None = None
     confirm: float = 0.4
     delete: float = 0.2
     birth_probability: float = 0.5
@@ -127,9 +136,13 @@ class TrackerConfig:
                               "0 < p < 1, e.g. 0.99")
         if self.miss_gain is not None and not 0.0 < self.miss_gain <= 1.0:
             raise ConfigError(f"tracker.miss_gain {self.miss_gain}: expected 0 < g <= 1")
+        if self.birth_gain is not None and not 0.0 < self.birth_gain <= 1.0:
+            raise ConfigError(f"tracker.birth_gain {self.birth_gain}: expected 0 < g <= 1")
         if self.occluded_miss_gain is not None and not 0.0 < self.occluded_miss_gain <= 1.0:
             raise ConfigError(f"tracker.occluded_miss_gain {self.occluded_miss_gain}: "
                               "expected 0 < g <= 1")
+        if self.report_misses is not None and self.report_misses < 0:
+            raise ConfigError(f"tracker.report_misses {self.report_misses}: expected >= 0")
         if not 0.0 < self.occluded_share <= 1.0:
             raise ConfigError(f"tracker.occluded_share {self.occluded_share}: expected 0..1")
         for name in ("existence_gain", "aspect_gain"):
@@ -454,7 +467,8 @@ class _Track:
         self.P[:N_AXES, :N_AXES] = measurement_noise(z[2:3], config)[0]
         self.P[N_AXES:, N_AXES:] = np.diag(v_sd**2)
         self.aspect = float(m.box[2] / m.box[3])
-        self.probability = config.existence_gain * m.probability
+        g = config.existence_gain if config.birth_gain is None else config.birth_gain
+        self.probability = g * m.probability
         self.confirmed = self.probability > config.confirm
         # The weights' filter has the same variance on each of the four weights (same
         # process and measurement variances, updated together), so one scalar carries it;

@@ -115,6 +115,15 @@ class DetectSection:
         Without disparity (monocular) no stereo check removes the classifier's false
         positives, so NMS and track births need this P(person) at least (TUD-Campus, a plain
         sliding window: MOTA -0.53 at 0.5 -> 0.11 at 0.9, HOTA 0.24 -> 0.27).
+    mono_report_misses : int
+        Monocular: tracks are reported for at most this many missed frames in a row (the
+        smaller of it and ``tracker.report_misses``): without the stereo check the tracks
+        are noisier and their predictions drift off the person sooner (TUD-Campus with a
+        ground, MOTA / HOTA: all 0.33 / 0.34, 4 frames 0.43 / 0.32, 2 frames 0.41 / 0.29).
+    mono_max_outside_x : float
+        Monocular: the most ``rois.max_outside_x`` can be: nothing but P(person) judges a
+        window padded past a side, and the replicated border makes false people there
+        (TUD-Campus with a ground, MOTA 0.33 at 0 against 0.19 at 0.5).
     motion_kappa : float
         A walking track's orientation pdf is multiplied by a von Mises density around its
         walking direction (people face the way they walk: the cue the appearance lacks
@@ -140,9 +149,19 @@ class DetectSection:
     stereo_rows: tuple[float, float] = (0.1, 0.9)
     stereo_window: float = 0.3
     mono_min_probability: float = 0.9
+    mono_report_misses: int = 4
+    mono_max_outside_x: float = 0.0
     motion_kappa: float = 8.0
     motion_min_speed: float = 0.5
     motion_min_age: int = 5
+
+    def __post_init__(self) -> None:
+        if self.mono_report_misses < 0:
+            raise ConfigError(f"detect.mono_report_misses {self.mono_report_misses}: "
+                              "expected >= 0")
+        if not 0 <= self.mono_max_outside_x <= 0.5:
+            raise ConfigError(f"detect.mono_max_outside_x {self.mono_max_outside_x}: "
+                              "expected 0..0.5")
 
 
 @dataclass(frozen=True)
@@ -301,8 +320,11 @@ class RunPipeline:
             floor = config.detect.mono_min_probability
             self._nms = replace(config.nms, min_probability=max(config.nms.min_probability,
                                                                  floor))
+            limit = config.tracker.report_misses
             tracker_config = replace(config.tracker, birth_probability=max(
-                config.tracker.birth_probability, floor))
+                config.tracker.birth_probability, floor), report_misses=(
+                    config.detect.mono_report_misses if limit is None
+                    else min(limit, config.detect.mono_report_misses)))
         self.tracker = Tracker(tracker_config)
         self.ground_filter = GroundFilter(config.ground_filter)
         self.grid: RoiGrid | None = None
@@ -312,7 +334,9 @@ class RunPipeline:
         self._last_time: float | None = None
         if plane is not None:
             size = (plane.camera.width, plane.camera.height)
-            self.grid = ground_rois(plane, size, config.rois, experts.window)
+            rois = config.rois if stereo else replace(config.rois, max_outside_x=min(
+                config.rois.max_outside_x, config.detect.mono_max_outside_x))
+            self.grid = ground_rois(plane, size, rois, experts.window)
             if stereo and plane.camera.baseline_m > 0:
                 self._bounds = disparity_bounds(self.grid.depths_m, plane.camera.focal_px,
                                                 plane.camera.baseline_m, config.support)
@@ -591,9 +615,13 @@ class RunPipeline:
             floor = self.filter_ground(tracks, places, data.ref.timestamp)
         # A coasting track that walked out of the image is not reported (its filter keeps it
         # until its existence falls, should the person come back).
+        # A track that has coasted longer than tracker.report_misses frames lives on (to
+        # take its person back) but is not reported: its predicted box has drifted.
         width = data.left.shape[1]
+        limit = self.tracker.config.report_misses
         record["tracks"] = [self._track_json(t, places, floor.get(t.id)) for t in tracks
-                            if t.confirmed and 0 <= t.box[0] + t.box[2] / 2 < width]
+                            if t.confirmed and 0 <= t.box[0] + t.box[2] / 2 < width
+                            and (limit is None or t.misses <= limit)]
         record["timings_ms"] = _timings(timings)
         return record
 

@@ -9,8 +9,10 @@
    validation split; without the shared data, generated figures and experts trained on them):
    HOTA, MOTA, IDF1, orientation error and ground error per sequence (targets MOTA >= 0.85,
    IDF1 >= 0.85, orientation <= 20°, ground <= 3 % of depth).
-3. **Real footage**: TUD-Campus (``peds-seq/tud-campus``) through ``frog run --images`` beside
-   OpenCV's default HOG people detector with SORT (``bench/peers.py``) on the same frames.
+3. **Real footage**: TUD-Campus (``peds-seq/tud-campus``) through ``frog run --images``,
+   without a ground and with one found from its annotated people (``frog ground-plane
+   --camera --people``, f = 700 px assumed), beside OpenCV's default HOG people detector with
+   SORT (``bench/peers.py``) on the same frames.
 
 Usage: python bench/bench_run.py [--frames N] [--seeds 11,12] [--out out/bench-run]
                                 [--experts FILE] [--set KEY=VALUE] [--skip-speed]
@@ -25,6 +27,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -102,8 +105,8 @@ RUN_SETS: list[str] = []   # --set overrides of configs/run.yaml for every run
 
 
 def frog_run(seq: Path, out: Path, experts: str, images: bool = False,
-             max_frames: int | None = None) -> dict:
-    request = RunRequest(None if images else seq, seq if images else None, None, None,
+             max_frames: int | None = None, ground: Path | None = None) -> dict:
+    request = RunRequest(None if images else seq, seq if images else None, None, ground,
                          not images, experts, out, max_frames=max_frames, force=True)
     return run_sequence(request, load_config(RunConfig, "run", None, RUN_SETS)).summary
 
@@ -143,6 +146,35 @@ def bench_accuracy(people: Path, experts: str, out: Path, frames: int,
             for k in keys))
 
 
+TUD_CAMERA = """%YAML:1.0
+---
+image_width: 640
+image_height: 480
+K: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ 700., 0., 320., 0., 700., 240., 0., 0., 1. ]
+D: !!opencv-matrix
+   rows: 1
+   cols: 5
+   dt: d
+   data: [ 0., 0., 0., 0., 0. ]
+"""
+
+
+def tud_ground(tud: Path, out: Path) -> Path:
+    """TUD-Campus's floor from its annotated people (``frog ground-plane --camera --people``)
+    for an assumed 700 px focal length: the hidden real sequences come with a ground made
+    from floor markers; this one has none."""
+    camera, ground = out / "tud-camera.yaml", out / "tud-ground.yaml"
+    camera.write_text(TUD_CAMERA)
+    subprocess.run([sys.executable, "-m", "frogcli", "ground-plane", "--camera", str(camera),
+                    "--people", str(tud / "gt" / "gt.txt"), "-o", str(ground), "--force"],
+                   check=True, capture_output=True)
+    return ground
+
+
 def bench_real(out: Path, experts: str = "default") -> None:
     tud = shared_root() / "peds-seq" / "tud-campus"
     if not tud.is_dir():
@@ -150,13 +182,17 @@ def bench_real(out: Path, experts: str = "default") -> None:
         return
     keys = ("hota", "mota", "idf1", "id_switches", "precision", "recall", "fps")
     frog_run(tud, out / "run-tud", experts, images=True)
+    ground = tud_ground(tud, out)
+    frog_run(tud, out / "run-tud-ground", experts, images=True, ground=ground)
     run_peer(tud, out / "peer-tud", force=True)
-    print("real footage, TUD-Campus (71 frames, monocular, no ground):")
-    print("  " + " " * 22 + "  ".join(f"{k:>8s}" for k in keys))
+    print("real footage, TUD-Campus (71 frames, monocular; the ground found from its annotated "
+          "people with f = 700 px assumed: it ships no calibration):")
+    print("  " + " " * 28 + "  ".join(f"{k:>8s}" for k in keys))
     for name, run in (("frog run --images", out / "run-tud"),
+                      ("frog run --images --ground", out / "run-tud-ground"),
                       ("OpenCV HOG + SORT", out / "peer-tud")):
         s = tracking(tud, run)
-        print(f"  {name:22s}" + "  ".join(f"{float(s[k]):8.3f}" for k in keys))
+        print(f"  {name:28s}" + "  ".join(f"{float(s[k]):8.3f}" for k in keys))
 
 
 def main() -> None:

@@ -447,7 +447,7 @@ def test_update_rejects_foreign_items() -> None:
     {"gate_probability": 1.0}, {"existence_gain": 0.0}, {"confirm": 0.1},
     {"birth_probability": -0.1}, {"sigma_xy": 0.0}, {"aspect_gain": 1.5},
     {"orientation_measurement_var": float("nan")}, {"occluded_miss_gain": 0.0},
-    {"occluded_share": 0.0},
+    {"occluded_share": 0.0}, {"birth_gain": 0.0}, {"report_misses": -1},
 ])
 def test_bad_config(changes: dict) -> None:
     with pytest.raises(ConfigError, match="tracker\\.") as info:

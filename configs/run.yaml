@@ -37,7 +37,8 @@ nms:                      # mean-shift NMS over (x, y, log scale), weighted by P
   min_probability: 0.5    # windows below do not enter
   iterations: 50
   merge_distance: 1.0     # modes closer than this (in bandwidths) are one
-  max_inside: 0.7         # drop a mode 70 % inside a stronger, larger one (legs, heads)
+  max_inside: 1.0         # drop a mode this much inside a stronger, larger one (1: never;
+                          #   stereo: it is a person behind another, verify judges parts)
 detect:
   orientation_per_frame: 1   # orientation terms per frame (~100 ms each; new tracks first)
   dense_scale_step: 1.1      # monocular without ground: pyramid factor
@@ -49,6 +50,7 @@ detect:
   mono_min_probability: 0.9  # monocular (no stereo check): NMS and births need this P(person)
   mono_report_misses: 4      # monocular: tracks reported for at most 4 missed frames in a row
   mono_max_outside_x: 0.0    # monocular: windows stay inside the sides (padding makes people)
+  mono_max_inside: 0.7       # monocular: a mode 70 % inside a stronger, larger one is a part
   motion_kappa: 8.0          # walking tracks: pdf times a von Mises around the walking direction
                              #   (concentration 1/sigma² of the heading from the velocity, at most)
   motion_min_speed: 0.5      # m/s

@@ -47,7 +47,7 @@ class NmsConfig:
     min_probability: float = 0.5
     iterations: int = 50
     merge_distance: float = 1.0
-    max_inside: float = 0.7
+    max_inside: float = 1.0
 
     def __post_init__(self) -> None:
         if min(self.sigma_x, self.sigma_y, self.sigma_log_scale) <= 0:

@@ -53,8 +53,8 @@ detect:
   mono_max_inside: 0.7       # monocular: a mode 70 % inside a stronger, larger one is a part
   motion_kappa: 8.0          # walking tracks: pdf times a von Mises around the walking direction
                              #   (concentration 1/sigma² of the heading from the velocity, at most)
-  motion_min_speed: 0.5      # m/s
-  motion_min_age: 5          # frames
+  motion_min_speed: 0.3      # m/s: standing people keep their appearance alone
+  motion_min_age: 1          # frames
 tracker:
   gate_probability: 0.99     # chi-square gate, 3 dof
   existence_gain: 0.3        # p <- (1 - g) p + g P(person) when matched

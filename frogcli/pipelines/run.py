@@ -137,7 +137,10 @@ class DetectSection:
         (``sigma_speed / speed``), at most ``motion_kappa``; 0: appearance only.
     motion_min_speed : float
         The walking direction counts from this speed on the floor (m/s) and a track age of
-        ``motion_min_age`` frames (the velocity filter has settled).
+        ``motion_min_age`` frames; the concentration already falls with the velocity's
+        uncertainty, so the gates only keep standing people out (generated seeds 11-14,
+        orientation error at 0.5 m/s and 5 frames 30 / 9 / 20 / 24°, at 0.3 and 1:
+        26 / 8 / 18 / 21°).
     motion_min_age : int
     stereo_window : float
         That median takes the pixels within a factor ``1 + stereo_window`` of the disparity
@@ -158,8 +161,8 @@ class DetectSection:
     mono_max_inside: float = 0.7
     mono_max_outside_x: float = 0.0
     motion_kappa: float = 8.0
-    motion_min_speed: float = 0.5
-    motion_min_age: int = 5
+    motion_min_speed: float = 0.3
+    motion_min_age: int = 1
 
     def __post_init__(self) -> None:
         if self.mono_report_misses < 0:

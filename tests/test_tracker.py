@@ -465,7 +465,7 @@ def test_ground_filter_follows_a_walker_and_its_velocity():
     """A person walking at (0.5, -1.0) m/s from (1, 10) m, measured with 2 % stereo noise:
     the filtered position beats the raw measurements and the velocity is found; a coasting
     frame predicts along it; forget drops dead tracks."""
-    from frogcli.models.tracker import GroundFilter
+    from frogcli.models.ground_filter import GroundFilter
 
     rng = np.random.default_rng(0)
     f = GroundFilter()

@@ -302,3 +302,31 @@ def test_monocular_keeps_windows_inside_the_sides_and_reports_short_coasts(seque
     capped = load_config(RunConfig, "run", None, ["tracker.report_misses=2"])
     assert RunPipeline(capped, experts, None, plane, stereo=False).tracker.config \
         .report_misses == 2
+
+
+def test_report_misses_hides_coasting_tracks_but_keeps_them_alive(sequence, tmp_path):
+    """With tracker.report_misses=0 only tracks matched this frame are reported, the same
+    tracks (ids) as with every coast reported; some coasting track exists to be hidden."""
+    def frames(extra: list[str]) -> list[dict]:
+        out = tmp_path / f"out{len(extra)}"
+        result = run("run", "--stereo-dir", sequence, "--rectified", "-o", out,
+                     "--set", "threads=1", "--set", "support.min_share=0.1",
+                     "--set", "nms.min_probability=0.2", "--set", "tracker.birth_probability=0.2",
+                     *extra)
+        assert result.exit_code == 0, result.output
+        return _records(out)
+
+    def iou(a, b):
+        iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+        ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+        return iw * ih / (a[2] * a[3] + b[2] * b[3] - iw * ih)
+
+    every, matched_only = frames([]), frames(["--set", "tracker.report_misses=0"])
+    hidden = 0
+    for all_rec, rec in zip(every, matched_only, strict=True):
+        ids = {t["id"] for t in rec["tracks"]}
+        assert ids <= {t["id"] for t in all_rec["tracks"]}
+        hidden += len(all_rec["tracks"]) - len(ids)
+        for t in rec["tracks"]:
+            assert any(iou(t["box"], d["box"]) > 0.3 for d in rec["detections"])
+    assert hidden > 0

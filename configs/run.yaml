@@ -53,6 +53,8 @@ detect:
   mono_max_inside: 0.7       # monocular: a mode 70 % inside a stronger, larger one is a part
   motion_kappa: 8.0          # walking tracks: pdf times a von Mises around the walking direction
                              #   (concentration 1/sigma² of the heading from the velocity, at most)
+  appearance_trust: 0.6      # the orientation term's pdf mixed with uniform (40 %) before that:
+                             #   alone it is within 45 deg for ~60 % of people in scenes
   motion_min_speed: 0.3      # m/s: standing people keep their appearance alone
   motion_min_age: 1          # frames
 tracker:

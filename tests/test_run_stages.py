@@ -298,3 +298,10 @@ def test_motion_sharpens_the_pdf_towards_the_walking_direction():
     assert fused.sum() == pytest.approx(1.0)
     assert int(np.argmax(fused)) == 180
     np.testing.assert_allclose(with_motion(pdf, 180.0, 0.0), pdf)
+    # a confident wrong "front" (weights 0.97 / 0.01 / 0.01 / 0.01) beats a walking direction
+    # of kappa 2 at full trust (the product peaks between them), not at trust 0.6
+    sure = wrapped_gaussian_pdf(np.array([[0.97, 0.01, 0.01, 0.01]]))[0]
+    believed = int(np.argmax(with_motion(sure, 180.0, 2.0)))
+    assert min(believed, 360 - believed) < 90
+    assert int(np.argmax(with_motion(sure, 180.0, 2.0, trust=0.6))) == 180
+    np.testing.assert_allclose(with_motion(sure, 180.0, 0.0, trust=0.0), np.full(360, 1 / 360))

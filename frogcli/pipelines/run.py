@@ -602,7 +602,8 @@ class RunPipeline:
                 cov = self.ground_filter.velocity_covariance(track.id)
                 var = float(np.trace(cov)) / 2 if cov is not None else np.inf
                 kappa = min(cfg.motion_kappa, speed ** 2 / max(var, 1e-12))
-                pdf = with_motion(pdf, heading_orientation_deg(floor[0], floor[1]), kappa)
+                pdf = with_motion(pdf, heading_orientation_deg(floor[0], floor[1]), kappa,
+                                  cfg.appearance_trust)
         return {"id": int(track.id), "box": self._input_box(box),
                 "window": self._input_box(window), "ground": ground, "ground_stereo": stereo,
                 "depth_m": depth, "probability": float(track.probability),
@@ -623,12 +624,14 @@ def heading_orientation_deg(ground_xz: np.ndarray, direction: np.ndarray) -> flo
     return float(np.degrees(np.arctan2(c[0] * d[1] - c[1] * d[0], c @ d)) % 360.0)
 
 
-def with_motion(pdf: np.ndarray, heading_deg: float, kappa: float) -> np.ndarray:
-    """``pdf`` (N one-degree-or-coarser bins) times a von Mises density of concentration
-    ``kappa`` around ``heading_deg``, normalised to sum 1."""
+def with_motion(pdf: np.ndarray, heading_deg: float, kappa: float,
+                trust: float = 1.0) -> np.ndarray:
+    """``pdf`` (N one-degree-or-coarser bins), mixed with the uniform pdf as far as the
+    appearance is not trusted (``trust * pdf + (1 - trust) / N``), times a von Mises density
+    of concentration ``kappa`` around ``heading_deg``, normalised to sum 1."""
     theta = np.radians(np.arange(len(pdf)) * 360.0 / len(pdf))
-    fused = np.asarray(pdf, np.float64) * np.exp(kappa * (np.cos(theta - np.radians(
-        heading_deg)) - 1.0))
+    mixed = trust * np.asarray(pdf, np.float64) + (1.0 - trust) / len(pdf)
+    fused = mixed * np.exp(kappa * (np.cos(theta - np.radians(heading_deg)) - 1.0))
     total = fused.sum()
     return fused / total if total > 0 else np.asarray(pdf, np.float64)
 

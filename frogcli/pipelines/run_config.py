@@ -60,6 +60,15 @@ class DetectSection:
         most, front against back), of concentration ``1 / sigma²``, ``sigma`` the walking
         direction's uncertainty (rad) from the floor filter's velocity covariance
         (``sigma_speed / speed``), at most ``motion_kappa``; 0: appearance only.
+    appearance_trust : float
+        How far the orientation term's pdf is believed when the walking direction is
+        fused with it: mixed with the uniform pdf as ``trust * pdf + (1 - trust) / 360``.
+        Measured on the people of generated scenes (seeds 11-14, 231 detections), the term
+        alone is within 45° for about 60 % of them (MAE 57°; VIPeR crops: 95 % 4-class):
+        in front of other backgrounds it answers "front" confidently, and at 1.0 a
+        walking-away person's wrong confident front beat the direction of walking
+        (orientation error of matched tracks at 1.0 / 0.8 / 0.6: 26 / 20 / 17° on seed 11,
+        21 / 18 / 17° on seed 14, seeds 12 and 13 within 1°).
     motion_min_speed : float
         The walking direction counts from this speed on the floor (m/s) and a track age of
         ``motion_min_age`` frames; the concentration already falls with the velocity's
@@ -86,6 +95,7 @@ class DetectSection:
     mono_max_inside: float = 0.7
     mono_max_outside_x: float = 0.0
     motion_kappa: float = 8.0
+    appearance_trust: float = 0.6
     motion_min_speed: float = 0.3
     motion_min_age: int = 1
 
@@ -93,6 +103,9 @@ class DetectSection:
         if self.mono_report_misses < 0:
             raise ConfigError(f"detect.mono_report_misses {self.mono_report_misses}: "
                               "expected >= 0")
+        if not 0 <= self.appearance_trust <= 1:
+            raise ConfigError(f"detect.appearance_trust {self.appearance_trust}: "
+                              "expected 0..1")
         if not 0 < self.mono_max_inside <= 1:
             raise ConfigError(f"detect.mono_max_inside {self.mono_max_inside}: expected 0..1")
         if not 0 <= self.mono_max_outside_x <= 0.5:

@@ -126,8 +126,8 @@ class RunConfig:
         Threads of the scale-level scoring (1: in the main thread).
     disparity : DisparityConfig
         The matcher: ``frog-fast`` (half resolution, ~5x faster than ``frog``) without the
-        hole filling, which the stages do not need (a hole is no support, and a person's
-        depth is a median of valid pixels), and a 3x3 median: a quarter less time.
+        hole filling, which the stages do not need (a hole is no evidence either way, and a
+        person's depth is a median of valid pixels), and a 3x3 median: a quarter less time.
     rois, support, nms, verify, detect, tracker, ground_filter
         The stages' settings. The tracker forgets more slowly than it learns (a miss takes
         15 % of the existence probability, a detection moves it 30 % of the way): people

@@ -531,12 +531,9 @@ class _Track:
         return np.array([cx - w / 2.0, foot - h, w, h])
 
     def state(self, config: TrackerConfig) -> TrackState:
-        cx, foot, s = self.x[:N_AXES]
-        h = max(float(s), _MIN_HEIGHT_PX)
-        w = h * self.aspect
         pdf = wrapped_gaussian_pdf(self.weights[None], sigma_deg=config.sigma_deg)[0]
         return TrackState(
-            id=self.id, box=_frozen(np.array([cx - w / 2.0, foot - h, w, h])),
+            id=self.id, box=_frozen(self.state_box()),
             velocity=_frozen(self.x[N_AXES:]), covariance=_frozen(self.P),
             probability=float(self.probability), weights=_frozen(self.weights),
             pdf=_frozen(pdf), orientation_deg=float(np.argmax(pdf)) * 360.0 / N_BINS,

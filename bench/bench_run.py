@@ -14,7 +14,7 @@
    --camera --people``, f = 700 px assumed), beside OpenCV's default HOG people detector with
    SORT (``bench/peers.py``) on the same frames.
 
-Usage: python bench/bench_run.py [--frames N] [--seeds 11,12] [--out out/bench-run]
+Usage: python bench/bench_run.py [--frames N] [--seeds 11,12,13,14] [--out out/bench-run]
                                 [--experts FILE] [--set KEY=VALUE] [--skip-speed]
                                 [--skip-accuracy] [--skip-real]
 
@@ -199,7 +199,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--speed-frames", type=int, default=30)
-    parser.add_argument("--seeds", default="11,12")
+    parser.add_argument("--seeds", default="11,12,13,14")
     parser.add_argument("--out", type=Path, default=REPO / "out" / "bench-run")
     parser.add_argument("--experts", default=None,
                         help="experts file to run (default: the shipped ones, or experts "

@@ -57,6 +57,7 @@ from frogcli.errors import ConfigError, DataError
 from frogcli.evaluation.datasets import DatasetKind, EvalOptions, EvalReport
 from frogcli.evaluation.mot import MotFile, read_mot, read_seqinfo
 from frogcli.evaluation.plots import agg_figure
+from frogcli.geometry.boxes import box_intersections
 from frogcli.io.atomic import atomic_dir, check_dir_writable
 from frogcli.io.images import is_image_path
 
@@ -168,10 +169,7 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(a, np.float64).reshape(-1, 4)
     b = np.asarray(b, np.float64).reshape(-1, 4)
-    a0, a1 = a[:, None, :2], a[:, None, :2] + a[:, None, 2:]
-    b0, b1 = b[None, :, :2], b[None, :, :2] + b[None, :, 2:]
-    wh = np.clip(np.minimum(a1, b1) - np.maximum(a0, b0), 0, None)
-    inter = wh[..., 0] * wh[..., 1]
+    inter = box_intersections(a, b)
     area_a = a[:, 2] * a[:, 3]
     area_b = b[:, 2] * b[:, 3]
     union = area_a[:, None] + area_b[None, :] - inter

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from frogcli.errors import ArtefactError, DataError, NotFittedError
+from frogcli.geometry.boxes import box_intersections
 
 #: Cascades that may be used, as file stems under ``cv2.data.haarcascades``.
 KNOWN_CASCADES = ("frontalface_default", "frontalface_alt", "frontalface_alt2", "profileface")
@@ -52,11 +53,7 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
-    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x1 = np.minimum(a[:, None, 0] + a[:, None, 2], b[None, :, 0] + b[None, :, 2])
-    y1 = np.minimum(a[:, None, 1] + a[:, None, 3], b[None, :, 1] + b[None, :, 3])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    inter = box_intersections(a, b)
     union = (a[:, 2] * a[:, 3])[:, None] + (b[:, 2] * b[:, 3])[None, :] - inter
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 

@@ -34,6 +34,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 from frogcli.errors import ConfigError, DataError
+from frogcli.geometry.boxes import box_intersections
 from frogcli.models.experts import EXPERT_ANGLES_DEG, N_BINS, wrapped_gaussian_pdf
 
 #: Measured quantities ``(x, y, s)``: centre x, foot row, height (px).
@@ -687,24 +688,18 @@ class Tracker:
         covered by the boxes of nearer (lower foot row) matched or confirmed tracks (the
         cover of several occluders as ``1 - prod(1 - share_k)``)."""
         n = len(self._tracks)
-        out = np.zeros(n, bool)
         if self.config.occluded_miss_gain is None or n < 2:
-            return out
+            return np.zeros(n, bool)
         boxes = np.array([t.state_box() for t in self._tracks])
-        x0, y0 = boxes[:, 0], boxes[:, 1]
-        x1, y1 = x0 + boxes[:, 2], y0 + boxes[:, 3]
-        iw = np.clip(np.minimum(x1[:, None], x1[None]) - np.maximum(x0[:, None], x0[None]),
-                     0, None)
-        ih = np.clip(np.minimum(y1[:, None], y1[None]) - np.maximum(y0[:, None], y0[None]),
-                     0, None)
-        share = iw * ih / np.maximum(boxes[:, 2] * boxes[:, 3], 1e-9)[:, None]
-        occluder = np.array([i in matched or t.confirmed for i, t in enumerate(self._tracks)])
-        nearer = (y1[None] > y1[:, None]) & occluder[None]
+        share = box_intersections(boxes, boxes) / np.maximum(
+            boxes[:, 2] * boxes[:, 3], 1e-9)[:, None]
+        is_matched = np.isin(np.arange(n), list(matched))
+        occluder = is_matched | np.array([t.confirmed for t in self._tracks])
+        foot = boxes[:, 1] + boxes[:, 3]
+        nearer = (foot[None] > foot[:, None]) & occluder[None]
         np.fill_diagonal(nearer, False)
         cover = 1.0 - np.prod(np.where(nearer, 1.0 - share, 1.0), axis=1)
-        for i in range(n):
-            out[i] = i not in matched and cover[i] >= self.config.occluded_share
-        return out
+        return ~is_matched & (cover >= self.config.occluded_share)
 
     def _pair_costs(self, measurements: list[Measurement], R: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:

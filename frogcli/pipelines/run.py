@@ -347,7 +347,8 @@ class RunPipeline:
                             cam.focal_px * cam.baseline_m / np.where(z_feet > 0, z_feet, 1.0),
                             np.nan)
         found = [_median_disparity(disparity, tuple(b), inner, rows, e,
-                                   self.config.detect.stereo_window)
+                                   self.config.detect.stereo_window,
+                                   self.config.verify.min_valid)
                  for b, e in zip(bx, expected, strict=True)]
         med = np.array([np.nan if d is None else d for d, _ in found], np.float64)
         # Plenty of disparity in the box but none at the depth of its feet: not a person
